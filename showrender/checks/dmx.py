@@ -28,7 +28,7 @@ import numpy as np
 from showrender.checks.config import DmxConfig
 from showrender.checks.problems import Problem
 from showrender.checks.states import ShowStates
-from showrender.fixtures.model import FixtureModel
+from showrender.dmx.model import FixtureModel
 from showrender.model.patch import PatchedFixture
 from showrender.model.timeline import MAX_SLOTS, Frame, Gap
 

@@ -65,7 +65,7 @@ def _base(prof, key: str) -> str:
 def show(path_or_key: str, mode_name: str | None, as_json: bool) -> None:
     """Name, manufacturer and modes of a profile, with each mode's channels in order."""
     from showrender.errors import ShowrenderError
-    from showrender.fixtures.model import FixtureModel
+    from showrender.dmx.model import FixtureModel
     from showrender.profiles import load_profile
 
     prof = load_profile(path_or_key)

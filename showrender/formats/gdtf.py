@@ -25,7 +25,7 @@ from defusedxml import ElementTree as SafeET
 from defusedxml.common import DefusedXmlException
 
 from showrender.errors import FormatError, NotMine
-from showrender.fixtures import color as col
+from showrender.dmx import color as col
 from showrender.formats.registry import Format, registry
 from showrender.model.fixture import (
     Capability,

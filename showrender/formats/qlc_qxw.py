@@ -268,7 +268,7 @@ def workspace_show(ws: Workspace, out: Path, venue: Path, chaser: str | None, fo
     """
     import os
 
-    from showrender.fixtures.model import FixtureModel
+    from showrender.dmx.model import FixtureModel
     from showrender.model.patch import PatchedFixture
     from showrender.pipeline.playback import channel_groups
     from showrender.profiles import load_profile

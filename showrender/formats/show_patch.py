@@ -70,7 +70,7 @@ def read_show_patch(path: str | Path) -> tuple[list[PatchedFixture], Path | None
         if cd is not None and (isinstance(cd, bool) or not isinstance(cd, (int, float)) or cd <= 0):
             fail(f"{where}.output_cd", f"expected candela > 0, found {cd!r}")
         curve = e.get("dimmer_curve")
-        from showrender.fixtures.model import DIMMER_CURVES
+        from showrender.dmx.model import DIMMER_CURVES
 
         if curve is not None and curve not in DIMMER_CURVES:
             fail(f"{where}.dimmer_curve", f"expected one of {', '.join(DIMMER_CURVES)}, found {curve!r}")

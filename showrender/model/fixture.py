@@ -4,7 +4,7 @@ The vocabulary is the Open Fixture Library's (capability types such as
 ``Intensity``, ``Pan``, ``WheelSlot``; entities such as ``44deg`` or ``fast
 CW``), because it is the richest of the three formats read here: the GDTF
 and QLC+ readers translate into it. Plain data; the DMX -> physical
-mapping lives in :mod:`showrender.fixtures`.
+mapping lives in :mod:`showrender.dmx`.
 
 DMX values of a capability are stored in the resolution the profile wrote
 them in (``Channel.resolution`` bytes); :meth:`Channel.ranges_for` scales

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 from showrender.errors import FormatError
-from showrender.fixtures.model import BeamTarget, FixtureModel
+from showrender.dmx.model import BeamTarget, FixtureModel
 from showrender.model.patch import PatchedFixture
 from showrender.model.show import Cue, Effect, Segment, Show
 from showrender.model.timeline import MAX_SLOTS, Frame, Timeline, merge_state

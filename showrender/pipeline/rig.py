@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from showrender.fixtures.model import BeamState, FixtureModel
+from showrender.dmx.model import BeamState, FixtureModel
 from showrender.model.look import Look
 from showrender.model.show import Show
 from showrender.pipeline.playback import Levels

@@ -6,7 +6,7 @@ import pytest
 
 from showrender.checks.config import DmxConfig
 from showrender.checks.dmx import dmx_faults, reserved_ranges
-from showrender.fixtures.model import FixtureModel
+from showrender.dmx.model import FixtureModel
 from showrender.model.patch import PatchedFixture
 from showrender.model.timeline import Frame, Gap, Timeline
 from showrender.profiles import load_profile

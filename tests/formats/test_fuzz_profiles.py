@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from showrender.errors import NotMine, ShowrenderError
-from showrender.fixtures.model import FixtureModel
+from showrender.dmx.model import FixtureModel
 from showrender.formats import gdtf, ofl_json, qlc_qxf
 from showrender.model.fixture import FixtureProfile
 

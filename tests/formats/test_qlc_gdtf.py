@@ -6,7 +6,7 @@ import zipfile
 import pytest
 
 from showrender.errors import FormatError, NotMine
-from showrender.fixtures.model import BeamTarget, FixtureModel
+from showrender.dmx.model import BeamTarget, FixtureModel
 from showrender.formats import gdtf, qlc_qxf
 from showrender.profiles import load_profile
 
