@@ -42,6 +42,9 @@ def cli(venue, look, out, png, device, fog_steps, seed, exposure_ev, full_float,
             exposure_ev = float(exposure_ev)
         except ValueError:
             raise ShowrenderError(f"--exposure-ev: expected a number or 'auto', found {exposure_ev!r}") from None
+    from showrender.pipeline.device import resolve_device
+
+    resolve_device(device, advice="--device cpu")  # the CLI's wording for a missing GPU
     started = time.perf_counter()
     loaded = load_venue(venue)
     the_look = read_look_json(look)

@@ -7,8 +7,12 @@ import torch
 from showrender.errors import ShowrenderError
 
 
-def resolve_device(device: str | torch.device | None) -> torch.device:
-    """``"cpu"``, ``"cuda"``, ``"cuda:1"`` or ``"auto"`` (CUDA when present)."""
+def resolve_device(device: str | torch.device | None, advice: str = 'device="cpu"') -> torch.device:
+    """``"cpu"``, ``"cuda"``, ``"cuda:1"`` or ``"auto"`` (CUDA when present).
+
+    ``advice`` is how the caller spells the CPU choice in the error for a
+    missing GPU: the keyword argument from Python, ``--device cpu`` from the CLI.
+    """
     if device is None or device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     try:
@@ -18,7 +22,7 @@ def resolve_device(device: str | torch.device | None) -> torch.device:
     if dev.type == "cuda":
         if not torch.cuda.is_available():
             why = "this torch build has no CUDA" if torch.version.cuda is None else "no CUDA device is visible"
-            raise ShowrenderError(f"device {device!r} asked for, but {why}; use --device cpu")
+            raise ShowrenderError(f"device {device!r} asked for, but {why}; use {advice}")
         if dev.index is not None and dev.index >= torch.cuda.device_count():
             raise ShowrenderError(f"device {device!r} asked for, but only {torch.cuda.device_count()} CUDA device(s)")
     elif dev.type != "cpu":

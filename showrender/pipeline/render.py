@@ -83,3 +83,24 @@ def render_look(
 ) -> np.ndarray:
     """Render one look; returns (H, W, 3) float32 linear radiance."""
     return render_looks(venue, [look], device=device, fog_steps=fog_steps, seed=seed)[0]
+
+
+def save_exr(path: str | Path, image: np.ndarray, full_float: bool = False, compression: str = "zip") -> Path:
+    """Write a linear (H, W, 3) image as an EXR (half float unless ``full_float``)."""
+    from showrender.formats.exr import write_exr
+
+    return write_exr(path, np.asarray(image), half=not full_float, compression=compression)
+
+
+def save_preview(path: str | Path, image: np.ndarray, exposure_ev: float | str = "auto") -> Path:
+    """Write a display preview PNG of a linear (H, W, 3) image.
+
+    ``exposure_ev`` is stops of exposure before the tone map, or ``"auto"``
+    (the log-average brought to mid-grey), as ``showrender still --png``.
+    """
+    from showrender.formats.display_image import write_png
+    from showrender.pipeline.display import auto_exposure_ev, to_display
+
+    image = np.asarray(image)
+    ev = auto_exposure_ev(image) if exposure_ev == "auto" else float(exposure_ev)
+    return write_png(path, to_display(image, ev))
