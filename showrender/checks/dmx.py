@@ -28,6 +28,7 @@ import numpy as np
 from showrender.checks.config import DmxConfig
 from showrender.checks.problems import Problem
 from showrender.checks.states import ShowStates
+from showrender.dmx.channels import channels_in_mode
 from showrender.dmx.model import FixtureModel
 from showrender.model.patch import PatchedFixture
 from showrender.model.timeline import MAX_SLOTS, Frame, Gap
@@ -175,7 +176,7 @@ def reserved_ranges(model: FixtureModel) -> dict[str, list[tuple[int, int, str]]
     """Per channel key of the fixture's mode: reserved ranges (lo, hi, why) at the mode's resolution,
     including the holes no capability covers."""
     out = {}
-    for ch in model._channels_in_mode():
+    for ch in channels_in_mode(model.profile, model.mode):
         offs = model.mode.bytes_of(ch.key)
         if not offs:
             continue

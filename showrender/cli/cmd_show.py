@@ -103,7 +103,8 @@ def play(show: Path, out: Path, rate: float, allow_outside: bool) -> None:
 def import_qxw(workspace: Path, out: Path, venue: Path, chaser, folders, lights, fps) -> None:
     """Import a QLC+ workspace's fixtures, scenes and one chaser's steps as a show."""
     from showrender.formats.atomic import write_text_atomic
-    from showrender.formats.qlc_qxw import read_workspace, workspace_show
+    from showrender.formats.qlc_qxw import read_workspace
+    from showrender.pipeline.qxw_import import workspace_show
     from showrender.formats.show_patch import venue_light_positions
 
     ws = read_workspace(workspace)

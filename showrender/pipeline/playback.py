@@ -30,13 +30,13 @@ from __future__ import annotations
 import heapq
 import math
 from bisect import bisect_right
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 from showrender.errors import FormatError
+from showrender.dmx.channels import channel_groups
 from showrender.dmx.model import BeamTarget, FixtureModel
-from showrender.model.patch import PatchedFixture
 from showrender.model.show import Cue, Effect, Segment, Show
 from showrender.model.timeline import MAX_SLOTS, Frame, Timeline, merge_state
 from showrender.pipeline.effects import pan_tilt_offset
@@ -46,19 +46,6 @@ from showrender.pipeline.effects import pan_tilt_offset
 _TARGET_FIELDS = fields(BeamTarget)
 
 Levels = dict[int, bytes]  # universe -> 512 slots
-
-_FADING = {"Pan", "Tilt", "ColorIntensity", "ColorTemperature", "Zoom", "BeamAngle", "Iris", "Frost", "Focus",
-           "WheelSlotRotation", "WheelRotation", "PrismRotation"}
-
-
-@dataclass(frozen=True)
-class ChannelGroup:
-    """The bytes of one channel in the universe (coarse first) and how it fades:
-    ``intensity``, ``fade`` (move time) or ``snap``."""
-
-    universe: int
-    offsets: tuple[int, ...]
-    kind: str
 
 
 def fixture_models(show: Show, positions: dict[str, tuple[float, float, float]]) -> dict[str, FixtureModel]:
@@ -81,30 +68,6 @@ def fixture_models(show: Show, positions: dict[str, tuple[float, float, float]])
         except ShowrenderError as err:
             raise FormatError(show.path, f"patch[{i}].profile", str(err)) from None
     return out
-
-
-def channel_groups(fx: PatchedFixture, model: FixtureModel) -> list[ChannelGroup]:
-    """Every byte of the fixture's footprint in one group, classified for fading."""
-    chans = model._channels_in_mode()
-    has_dimmer = any(c.type == "Intensity" for ch in chans for c in ch.capabilities)
-    groups, used = [], set()
-    for ch in chans:
-        offs = model.mode.bytes_of(ch.key)
-        if not offs or any(o in used for o in offs):
-            continue
-        types = {c.type for c in ch.capabilities}
-        if "Intensity" in types or ("ColorIntensity" in types and not has_dimmer):
-            kind = "intensity"
-        elif types & _FADING and not types & {"WheelSlot", "ShutterStrobe"}:
-            kind = "fade"
-        else:
-            kind = "snap"
-        used.update(offs)
-        groups.append(ChannelGroup(fx.universe, tuple(fx.address - 1 + o for o in offs), kind))
-    for o in range(model.mode.footprint):
-        if o not in used:
-            groups.append(ChannelGroup(fx.universe, (fx.address - 1 + o,), "snap"))
-    return groups
 
 
 def _value(slots: bytes | bytearray, offsets: tuple[int, ...]) -> int:

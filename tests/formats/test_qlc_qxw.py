@@ -7,10 +7,11 @@ from pathlib import Path
 import pytest
 
 from showrender.errors import FormatError
-from showrender.formats.qlc_qxw import read_workspace, workspace_show
+from showrender.formats.qlc_qxw import read_workspace
 from showrender.formats.show_yaml import read_show
 from showrender.formats.venue_json import read_venue_json
 from showrender.pipeline.playback import DmxShow, fixture_models
+from showrender.pipeline.qxw_import import workspace_show
 
 ROOT = Path(__file__).resolve().parents[2]
 
