@@ -94,25 +94,33 @@ def play(show: Path, out: Path, rate: float, allow_outside: bool) -> None:
 @click.option("-o", "--out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="Show YAML to write.")
 @click.option("--venue", required=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
               help="Venue folder the show plays in.")
-@click.option("--chaser", help="Chaser (or cue list) name or ID to import  [default: the first]")
-@click.option("--fixtures", "folders", multiple=True, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--chaser", help="Chaser (cue list) or sequence name or ID to import  [default: the chaser with the most steps]")
+@click.option("--fixtures", "folders", multiple=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
               help="Folders searched for the workspace's .qxf profiles (repeatable)  "
                    "[default: ../fixtures beside the workspace's folder]")
-@click.option("--lights", help="Venue light ids for the fixtures in order, comma separated  [default: all, in order]")
+@click.option("--lights", help="Venue light ids for the drawn fixtures in patch order, comma separated; '-' leaves "
+                               "that fixture without a light  [default: all, in order]")
 @click.option("--fps", type=float, default=30.0, show_default=True)
 def import_qxw(workspace: Path, out: Path, venue: Path, chaser, folders, lights, fps) -> None:
-    """Import a QLC+ workspace's fixtures, scenes and one chaser's steps as a show."""
+    """Import a QLC+ workspace's fixtures and one chaser (its scenes, sequences, collections,
+    nested chasers and EFX) as a show."""
+    from showrender.errors import FormatError, NotMine
     from showrender.formats.atomic import write_text_atomic
     from showrender.formats.qlc_qxw import read_workspace
-    from showrender.pipeline.qxw_import import workspace_show
     from showrender.formats.show_patch import venue_light_positions
+    from showrender.pipeline.qxw_import import pick_chaser, workspace_show
 
-    ws = read_workspace(workspace)
+    try:
+        ws = read_workspace(workspace)
+    except NotMine:
+        raise FormatError(workspace, None, "not a QLC+ workspace (no <Workspace> element in its first 4 KB)") from None
     dirs = list(folders) or [workspace.resolve().parent.parent / "fixtures"]
-    ids = lights.split(",") if lights else list(venue_light_positions(venue))
+    ids = [i.strip() for i in lights.split(",")] if lights else list(venue_light_positions(venue))
     text, warnings = workspace_show(ws, out.resolve(), venue.resolve(), chaser, [d.resolve() for d in dirs], ids, fps)
     write_text_atomic(out, text)
     for w in warnings:
         click.echo(f"warning: {w}", err=True)
     cues = sum(1 for line in text.splitlines() if line.startswith("  - {cue:"))
-    click.echo(f"wrote {out}: {text.count('{fixture:')} fixtures, {cues} cues")
+    click.echo(f"wrote {out}: {text.count('{fixture:')} fixtures, {cues} cues from chaser "
+               f"{pick_chaser(ws, chaser).name!r}, "
+               f"{len(warnings)} warnings")

@@ -18,6 +18,10 @@ from showrender.model.fixture import FixtureProfile
 
 HERE = Path(__file__).parent
 MANUFACTURERS = {"vari-lite": "Vari-Lite", "generic": "Generic"}
+# ``generic/raw-<N>``: N channels with no known function (a fixture whose definition is
+# missing, patched so that its DMX is still played and checked); one mode, "<N> channels".
+RAW_PREFIX = "generic/raw-"
+RAW_MAX = 512
 
 
 def builtin_keys() -> list[str]:
@@ -31,10 +35,31 @@ def builtin_path(key: str) -> Path | None:
     return path if path.is_file() else None
 
 
+def raw_channels(key: str) -> int | None:
+    """N for a ``generic/raw-<N>`` key (1 <= N <= 512), else None."""
+    if not key.startswith(RAW_PREFIX) or not key[len(RAW_PREFIX):].isdigit():
+        return None
+    n = int(key[len(RAW_PREFIX):])
+    return n if 1 <= n <= RAW_MAX else None
+
+
+def raw_mode(channels: int) -> str:
+    return f"{channels} channels"
+
+
 @lru_cache(maxsize=None)
 def load_builtin(key: str) -> FixtureProfile:
     from showrender.formats.ofl_json import profile_from_dict
 
+    n = raw_channels(key)
+    if n is not None:
+        names = [f"Channel {i + 1}" for i in range(n)]
+        data = {"name": f"Raw {n} channels", "categories": ["Other"],
+                "comment": "Channels of a fixture whose definition showrender does not have: played and checked, not drawn.",
+                "physical": {"lens": {"degreesMinMax": [30, 30]}, "bulb": {"lumens": 0}},
+                "availableChannels": {c: {"capability": {"type": "Generic"}} for c in names},
+                "modes": [{"name": raw_mode(n), "channels": names}]}
+        return profile_from_dict(data, key, manufacturer="Generic", validate=False)
     path = builtin_path(key)
     if path is None:
         raise FormatError(None, "profile", f"unknown built-in profile {key!r} (known: {', '.join(builtin_keys())})")
@@ -50,7 +75,7 @@ def load_profile(key_or_path: str | Path, base: Path | None = None) -> FixturePr
     Relative paths are taken from ``base`` (a show file's folder) when given.
     """
     text = str(key_or_path)
-    if builtin_path(text) is not None:
+    if builtin_path(text) is not None or raw_channels(text) is not None:
         return load_builtin(text)
     path = Path(text)
     if base is not None and not path.is_absolute():

@@ -67,3 +67,22 @@ def test_import_qxw_writes_a_show_that_checks(tmp_path, shared):
     r = CliRunner().invoke(cli, ["show", "check", str(out), "--allow-outside"])
     assert r.exit_code == 0, r.output
     assert "show ok: sample, 26 fixtures, 3 cues" in r.output
+
+
+def test_import_qxw_bad_input_is_one_line(tmp_path):
+    from synthetic import make_floor_venue
+
+    venue = make_floor_venue(tmp_path / "venues" / "floor", 8, 8, lights=[("L1", (0, 0, 4))])
+    cases = {"notmine.qxw": "hello, not a workspace\n",
+             "enc.qxw": '<?xml version="1.0" encoding="x-bogus"?><Workspace><Engine/></Workspace>'}
+    for name, text in cases.items():
+        (tmp_path / name).write_text(text)
+        r = CliRunner().invoke(cli, ["show", "import-qxw", str(tmp_path / name), "-o", str(tmp_path / "o.yaml"),
+                                     "--venue", str(venue)])
+        assert r.exit_code == 2, r.output
+        lines = r.output.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: {tmp_path / name}") and "Traceback" not in r.output
+        assert not (tmp_path / "o.yaml").exists()
+    r = CliRunner().invoke(cli, ["show", "import-qxw", str(tmp_path / "enc.qxw"), "-o", str(tmp_path / "o.yaml"),
+                                 "--venue", str(venue), "--fixtures", str(tmp_path / "missing")])
+    assert r.exit_code == 2 and "does not exist" in r.output

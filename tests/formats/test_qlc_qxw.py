@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from showrender.errors import FormatError
-from showrender.formats.qlc_qxw import read_workspace
+from showrender.formats.qlc_qxw import INFINITE_MS, qxf_index, read_workspace
 from showrender.formats.show_yaml import read_show
 from showrender.formats.venue_json import read_venue_json
 from showrender.pipeline.playback import DmxShow, fixture_models
@@ -117,3 +117,37 @@ def test_an_efx_step_becomes_a_cue_with_an_effect(tmp_path, shared):
     assert e.width_deg == pytest.approx(2 * 50 / 255 * models[fid].pan_range, abs=1e-3)
     d = DmxShow(show, models)
     assert d.moving_at(d.fade_start[1] + 0.1) and not d.moving_at(d.fade_start[2] + 0.1)
+
+
+@pytest.mark.parametrize("encoding, why", [("x-mac-roman", "unknown encoding"), ("shift_jis", "multi-byte")])
+def test_an_undecodable_encoding_is_one_error(tmp_path, encoding, why):
+    bad = tmp_path / "x.qxw"
+    bad.write_text(f'<?xml version="1.0" encoding="{encoding}"?><Workspace><Engine/></Workspace>')
+    with pytest.raises(FormatError, match=f"x.qxw: line 1: cannot decode the XML: .*{why}"):
+        read_workspace(bad)
+
+
+def test_qlcplus_4_12_steps_sequences_and_left_out_functions(shared):
+    """Lighting.qxw (QLC+ 4.12): steps carry Hold, not Duration; Sequence steps store their values."""
+    ws = read_workspace(shared / "qlcplus-workspaces" / "Lighting.qxw")
+    assert ws.version == "4.12.0" and not ws.qlc3
+    seq = ws.functions[501]
+    assert seq.kind == "Sequence" and seq.bound_scene == 28 and len(seq.steps) == 1
+    step = seq.steps[0]
+    assert (step.speed.fade_in, step.speed.duration) == (0, 7500)          # Hold="7500"
+    assert step.values[0] == {1: 23, 2: 255} and step.values[22] == {0: 118}
+    # Values="39" counts the bound scene's channels; QLC+ writes only the 25 that are not 0
+    assert sum(len(v) for v in step.values.values()) == 25
+    assert sum(len(v) for v in ws.functions[28].values.values()) == 39
+    cue_list = ws.functions[270]
+    assert len(cue_list.steps) == 121 and cue_list.steps[0].note == "LFX1"
+    assert cue_list.speed.duration == INFINITE_MS and cue_list.speed_modes["Duration"] == "Common"
+    show = ws.functions[500]
+    assert show.kind == "Show" and show.detail == "a timeline of 11 tracks and 75 items"
+    assert ws.functions[54].detail.startswith("the audio file 'AUDIO FILES/MUSIC/")
+
+
+def test_a_qxf_index_finds_the_library_definitions(shared):
+    index = qxf_index([shared / "libraries" / "qlcplus"])
+    assert len(index) > 1500
+    assert index[("Showtec", "LED Par 56")].name == "Showtec-LED-Par-56.qxf"
