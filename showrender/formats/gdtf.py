@@ -1,31 +1,57 @@
 """GDTF fixture types (``.gdtf``: a zip of description.xml and resources, DIN SPEC 15800).
 
-The archive is opened with bounds (member count, member and total sizes,
-no absolute or ``..`` names) and a corrupt zip is one clear error.
-description.xml is first parsed with defusedxml, refusing any DTD, so the
-stdlib parser inside pygdtf only ever sees entity-free XML; pygdtf then
-gives the fixture structure. Channel functions become OFL capabilities by
-their GDTF attribute (Dimmer, Pan, ColorAdd_R, ColorSub_C, CTO, ColorN,
-GoboN, GoboNPos, Zoom, FocusN, Iris, FrostN, PrismN, ShutterN,
-ShutterNStrobe...); channel sets with a wheel slot index become
-``WheelSlot`` ranges. Wheel slot images (``wheels/*.png``) become gobos:
-``image`` is ``archive.gdtf#wheels/name.png`` with the bytes alongside.
-The beam geometry gives flux, colour temperature and beam angle.
+Reading, in order:
+
+1. The archive is opened with bounds (member count, member and total sizes
+   from the zip directory, checked before any member is inflated; no
+   absolute or ``..`` names); a corrupt zip or member is one clear error.
+2. description.xml is parsed with defusedxml, refusing any DTD, so the stdlib
+   parser inside pygdtf only ever sees entity-free XML.
+3. Every number that sizes something (DMX offsets, breaks, DMX values and
+   their byte counts, geometry nesting) is checked against its limit
+   (:data:`MAX_OFFSET` ...) before pygdtf sees the file: pygdtf builds lists
+   as long as the largest offset it meets.
+4. pygdtf parses the fixture type without its DMX modes (its per-mode
+   geometry expansion deep-copies every channel per geometry reference and
+   took 34 s for a 165-mode pixel bar); each mode's DMX channels are parsed
+   with pygdtf's ``DmxChannel`` and instantiated per geometry reference here,
+   without copies.
+5. Channel functions become OFL capabilities by their GDTF attribute, with
+   physical values read in the unit the GDTF attribute definitions (annex A
+   of DIN SPEC 15800, as shipped with pygdtf) give the attribute: ``CTO``
+   6000..3200 is kelvin, ``Pan`` -270..270 degrees, ``Dimmer`` 0..1 a
+   fraction. A physical range the file leaves unset (PhysicalFrom =
+   PhysicalTo, or the 0..1 defaults on an attribute with a physical unit) is
+   unknown: the capability is given in percent of the fixture's range (or as
+   ``slow``/``fast``), so the model's documented defaults apply, and the
+   profile carries a warning.
+
+Wheel slot images (``wheels/*.png``) become gobos: ``image`` is
+``archive.gdtf#wheels/name.png`` with the bytes alongside; slots without
+media are open (``Open``, ``No function``, unnamed, white on a colour
+wheel), prisms, colours, or named gobos without an image.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
+import math
 import re
 import zipfile
+import zlib
+from collections import OrderedDict, defaultdict
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path, PurePosixPath
 from typing import Any
+from xml.etree.ElementTree import Element, tostring
 
 from defusedxml import ElementTree as SafeET
 from defusedxml.common import DefusedXmlException
 
-from showrender.errors import FormatError, NotMine
 from showrender.dmx import color as col
+from showrender.errors import FormatError, NotMine
 from showrender.formats.registry import Format, registry
 from showrender.model.fixture import (
     Capability,
@@ -43,10 +69,37 @@ MAX_MEMBERS = 4096
 MAX_MEMBER_BYTES = 32 * 1024 * 1024
 MAX_TOTAL_BYTES = 256 * 1024 * 1024
 MAX_DESCRIPTION_BYTES = 16 * 1024 * 1024
+#: DMX offsets (and geometry-reference break offsets) live in one universe.
+MAX_OFFSET = 512
+#: Bytes of one DMX channel (coarse, fine, ultra, uber) and of a DMX value.
+MAX_CHANNEL_BYTES = 4
+#: DMX breaks a fixture type may use (real files use 1 to 4).
+MAX_BREAK = 64
+#: Channels one mode may instantiate across its geometry references (virtual ones included).
+MAX_MODE_INSTANCES = 8192
+#: Nesting depth of the geometry tree (pygdtf parses it recursively).
+MAX_GEOMETRY_DEPTH = 64
 
 _ADD = {"R": "Red", "G": "Green", "B": "Blue", "W": "White", "A": "Amber", "UV": "UV", "C": "Cyan",
-        "M": "Magenta", "Y": "Yellow", "WW": "Warm White", "CW": "Cold White", "L": "Lime", "LY": "Lime"}
-_SUB = {"C": "Cyan", "M": "Magenta", "Y": "Yellow"}
+        "M": "Magenta", "Y": "Yellow", "WW": "Warm White", "CW": "Cold White", "L": "Lime", "LY": "Lime",
+        # GDTF's mixed-hue emitters, named by the nearest emitter the model knows (CIE x,y of annex A)
+        "RY": "Amber", "GY": "Lime", "GC": "Cyan", "BC": "Cyan", "BM": "Indigo", "RM": "Magenta",
+        # GDTF 1.1/1.2 ColorRGB_* names
+        "RED": "Red", "GREEN": "Green", "BLUE": "Blue", "CYAN": "Cyan", "MAGENTA": "Magenta",
+        "YELLOW": "Yellow", "WHITE": "White", "AMBER": "Amber", "LIME": "Lime"}
+_SUB = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "CYAN": "Cyan", "MAGENTA": "Magenta", "YELLOW": "Yellow"}
+
+#: Colour words of channel-set and slot names (colour macros, virtual wheels), sRGB.
+_COLOR_WORDS = {
+    "red": "#ff0000", "green": "#00ff00", "blue": "#0000ff", "cyan": "#00ffff", "magenta": "#ff00ff",
+    "yellow": "#ffff00", "white": "#ffffff", "amber": "#ffbf00", "orange": "#ff8000", "pink": "#ff80c0",
+    "purple": "#8000ff", "violet": "#8000ff", "lavender": "#b080ff", "lime": "#bfff00", "uv": "#4b0082",
+    "congo": "#4000a0", "turquoise": "#00ffc0", "aqua": "#00ffff", "gold": "#ffd700", "rose": "#ff60a0",
+}
+
+_OPEN_WORDS = re.compile(r"\b(open|on|hole|no\s*function|no\s*strobe|strobe\s*off|empty)\b", re.I)
+_CLOSED_WORDS = re.compile(r"\b(closed?|off|blackout|dark)\b", re.I)
+_STROBE_WORDS = re.compile(r"puls|strob|random|flash|fps|hz\b|slow|fast|ramp|lightning|burst", re.I)
 
 
 class SafeZip:
@@ -56,11 +109,11 @@ class SafeZip:
         self.path = path
         try:
             self.zf = zipfile.ZipFile(path)
-        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as err:
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error) as err:
             raise FormatError(path, None, f"corrupt or unreadable zip archive ({err})") from None
         infos = self.zf.infolist()
         if len(infos) > MAX_MEMBERS:
-            raise FormatError(path, None, f"archive has {len(infos)} members, more than {MAX_MEMBERS}")
+            raise FormatError(path, None, f"archive has {len(infos)} members, more than the limit of {MAX_MEMBERS}")
         total = 0
         self.names = set()
         for info in infos:
@@ -69,43 +122,155 @@ class SafeZip:
             if pure.is_absolute() or ".." in pure.parts or re.match(r"^[A-Za-z]:", name):
                 raise FormatError(path, name, "archive member escapes the archive (absolute or '..' path)")
             if info.file_size > MAX_MEMBER_BYTES:
-                raise FormatError(path, name, f"archive member of {info.file_size} bytes exceeds {MAX_MEMBER_BYTES}")
+                raise FormatError(path, name, f"archive member inflates to {info.file_size} bytes, more than the "
+                                              f"limit of {MAX_MEMBER_BYTES} (showrender.formats.gdtf.MAX_MEMBER_BYTES)")
             total += info.file_size
             self.names.add(name)
         if total > MAX_TOTAL_BYTES:
-            raise FormatError(path, None, f"archive expands to {total} bytes, more than {MAX_TOTAL_BYTES}")
+            raise FormatError(path, None, f"archive inflates to {total} bytes, more than the limit of "
+                                          f"{MAX_TOTAL_BYTES} (showrender.formats.gdtf.MAX_TOTAL_BYTES)")
 
     def read(self, name: str, limit: int = MAX_MEMBER_BYTES) -> bytes:
+        """A member's bytes; never more than ``limit`` + 1 bytes are inflated, whatever its header says."""
         try:
             with self.zf.open(name) as f:
                 data = f.read(limit + 1)
-        except (zipfile.BadZipFile, OSError, ValueError, EOFError, RuntimeError, NotImplementedError) as err:
-            raise FormatError(self.path, name, f"corrupt archive member ({err})") from None
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError, RuntimeError, NotImplementedError,
+                zlib.error) as err:
+            raise FormatError(self.path, name, f"corrupt archive member ({type(err).__name__}: {err})") from None
         if len(data) > limit:
-            raise FormatError(self.path, name, f"archive member larger than {limit} bytes")
+            raise FormatError(self.path, name, f"archive member larger than the limit of {limit} bytes")
         return data
+
+
+# -- bounds, checked on the XML before pygdtf ----------------------------------
+
+_DMX_VALUE = re.compile(r"\s*(?:none|(\d{1,10})(?:/(\d{1,3}))?)\s*", re.I)
+
+
+def _check_address(path, field: str, text: str | None) -> None:
+    if text is None:
+        return
+    parts = text.strip().split(".")
+    if len(parts) > 2 or not all(re.fullmatch(r"\d{1,6}", p) for p in parts) or not (
+            1 <= int(parts[-1]) <= MAX_OFFSET):
+        raise FormatError(path, field, f"expected a DMX address 1..{MAX_OFFSET} (one universe, "
+                                       f"showrender.formats.gdtf.MAX_OFFSET), found {text[:40]!r}")
+
+
+def check_bounds(root: Element, path) -> None:
+    """Refuse sizes that would make pygdtf (or this reader) allocate without bound.
+
+    Checks every DMXChannel ``Offset`` (1..``MAX_OFFSET``, at most
+    ``MAX_CHANNEL_BYTES`` bytes), ``DMXBreak`` (1..``MAX_BREAK``), DMX values
+    and the geometry nesting depth; DMX values (``Default``, ``DMXFrom``) are
+    checked as each channel is parsed (:func:`_dmx_value`). Raises
+    :class:`FormatError` naming the field and the limit.
+    """
+    ft = root.find("FixtureType")
+    modes = ft.find("DMXModes") if ft is not None else None
+    for mi, mode in enumerate(modes.findall("DMXMode") if modes is not None else []):
+        mname = mode.get("Name") or str(mi)
+        for ci, ch in enumerate(mode.iter("DMXChannel")):
+            where = f"DMXMode {mname!r} DMXChannel {ci + 1}"
+            off = ch.get("Offset")
+            if off is not None and off.strip() not in ("", "None"):
+                parts = off.split(",")
+                if len(parts) > MAX_CHANNEL_BYTES:
+                    raise FormatError(path, f"{where} Offset", f"expected at most {MAX_CHANNEL_BYTES} offsets "
+                                                               f"(coarse..uber), found {len(parts)}")
+                for p in parts:
+                    if not re.fullmatch(r"\s*\d{1,9}\s*", p) or not 1 <= int(p) <= MAX_OFFSET:
+                        raise FormatError(path, f"{where} Offset",
+                                          f"expected DMX offsets 1..{MAX_OFFSET} (one universe, the limit "
+                                          f"showrender.formats.gdtf.MAX_OFFSET), found {p.strip()[:40]!r}")
+            brk = ch.get("DMXBreak")
+            if brk is not None and brk != "Overwrite":
+                if not re.fullmatch(r"\s*\d{1,9}\s*", brk) or not 1 <= int(brk) <= MAX_BREAK:
+                    raise FormatError(path, f"{where} DMXBreak", f"expected a DMX break 1..{MAX_BREAK} or "
+                                                                 f"'Overwrite', found {brk[:40]!r}")
+    geoms = ft.find("Geometries") if ft is not None else None
+    if geoms is None:
+        return
+    stack = [(g, 1) for g in geoms]
+    while stack:
+        g, depth = stack.pop()
+        if depth > MAX_GEOMETRY_DEPTH:
+            raise FormatError(path, "Geometries", f"geometry tree nested deeper than the limit of {MAX_GEOMETRY_DEPTH}")
+        if g.tag == "GeometryReference":
+            for b in g.findall("Break"):
+                _check_address(path, f"GeometryReference {g.get('Name')!r} Break DMXOffset", b.get("DMXOffset"))
+                brk = b.get("DMXBreak")
+                if brk is not None and (not re.fullmatch(r"\s*\d{1,9}\s*", brk) or not 1 <= int(brk) <= MAX_BREAK):
+                    raise FormatError(path, f"GeometryReference {g.get('Name')!r} Break DMXBreak",
+                                      f"expected a DMX break 1..{MAX_BREAK}, found {brk[:40]!r}")
+        stack.extend((c, depth + 1) for c in g if c.tag not in ("Break",))
+
+
+# -- physical units of GDTF attributes ----------------------------------------
+
+
+def _annex_key(attribute: str) -> str:
+    """``Gobo2PosRotate`` -> ``Gobo(n)PosRotate``: the name annex A writes for a numbered attribute."""
+    count = [0]
+
+    def sub(_m):
+        count[0] += 1
+        return "(n)" if count[0] == 1 else "(m)"
+    return re.sub(r"\d+", sub, attribute)
+
+
+@lru_cache(maxsize=None)
+def _unit_table() -> dict[str, str]:
+    """Annex A attribute name (``Gobo(n)Pos``) -> physical unit, from the GDTF attribute definitions."""
+    try:
+        from pygdtf.utils.attribute_definitions_data import ANNEX_ATTRIBUTE_DEFINITIONS
+        defs = ANNEX_ATTRIBUTE_DEFINITIONS.get("attributes", [])
+    except ImportError:  # an older pygdtf: the entries below cover the attributes mapped here
+        defs = []
+    table = {"Pan": "Angle", "Tilt": "Angle", "Zoom": "Angle", "CTO": "Temperature", "CTC": "Temperature",
+             "CTB": "Temperature", "HSB_Hue": "Angle", "HSB_Saturation": "Percent", "HSB_Brightness": "Percent",
+             "Gobo(n)Pos": "Angle", "Gobo(n)PosRotate": "AngularSpeed", "Prism(n)PosRotate": "AngularSpeed",
+             "AnimationWheel(n)PosRotate": "AngularSpeed", "Color(n)WheelSpin": "AngularSpeed",
+             "Gobo(n)WheelSpin": "AngularSpeed", "StrobeFrequency": "Frequency"}
+    for kind in ("", "Pulse", "PulseClose", "PulseOpen", "Random", "RandomPulse", "RandomPulseClose",
+                 "RandomPulseOpen", "Effect"):
+        table[f"Shutter(n)Strobe{kind}"] = "Frequency"
+    for d in defs:
+        table[str(d.get("name") or "")] = str(d.get("physical_unit") or "None")
+    return table
+
+
+def physical_unit(attribute: str) -> str:
+    """The GDTF physical unit of an attribute (``Angle``, ``Temperature``, ``Frequency``, ``None``...)."""
+    table = _unit_table()
+    return table.get(attribute) or table.get(_annex_key(attribute)) or "None"
 
 
 def _num(v: Any) -> float | None:
     v = getattr(v, "value", v)
     try:
-        return float(v)
-    except (TypeError, ValueError):
+        f = float(v)
+    except (TypeError, ValueError, OverflowError):
         return None
+    return f if math.isfinite(f) else None
 
 
-def _beam(geoms) -> Any:
-    for g in geoms or []:
-        if type(g).__name__ == "GeometryBeam":
-            return g
-        found = _beam(getattr(g, "geometries", None))
-        if found is not None:
-            return found
+def _unset(pf: float, pt: float) -> bool:
+    """A physical range the file left at GDTF's defaults: it says nothing about the fixture."""
+    return pf == pt or (min(pf, pt), max(pf, pt)) == (0.0, 1.0)
+
+
+def _color_of_name(text: str) -> str | None:
+    """An sRGB hex for a colour named in a slot or channel-set name (``Deep Red``, ``CTB``), or None."""
+    words = re.findall(r"[a-z]+", text.lower())
+    found = [w for w in words if w in _COLOR_WORDS]
+    if len(found) == 1:
+        return _COLOR_WORDS[found[0]]
     return None
 
 
-def _cie_to_hex(c) -> str | None:
-    x, y = _num(getattr(c, "x", None)), _num(getattr(c, "y", None))
+def _cie_to_hex(x: float | None, y: float | None) -> str | None:
     if not x or not y:
         return None
     X, Z = x / y, (1 - x - y) / y
@@ -117,51 +282,326 @@ def _cie_to_hex(c) -> str | None:
     return col.linear_to_hex(tuple(v / top for v in rgb))
 
 
+@dataclass(frozen=True)
+class _Dmx:
+    """A GDTF DMX value: ``value`` written in ``byte_count`` bytes (``128/1``)."""
+
+    value: int = 0
+    byte_count: int = 1
+
+
+def _dmx_value(text: str | None) -> _Dmx | None:
+    """``'128/1'`` -> _Dmx; None for absent or ``None``.
+
+    Raises ValueError for anything else, a byte count over ``MAX_CHANNEL_BYTES``
+    or a value that does not fit its bytes (the caller names the field).
+    """
+    if text is None:
+        return None
+    m = _DMX_VALUE.fullmatch(text)
+    if m is None or (m.group(2) is not None and not 1 <= int(m.group(2)) <= MAX_CHANNEL_BYTES):
+        raise ValueError(f"expected a DMX value like '128/1' (at most {MAX_CHANNEL_BYTES} bytes), found {text[:40]!r}")
+    if m.group(1) is None:
+        return None
+    value, nbytes = int(m.group(1)), int(m.group(2) or 1)
+    if value >= 1 << (8 * nbytes):
+        raise ValueError(f"DMX value {value} does not fit in {nbytes} byte(s)")
+    return _Dmx(value, nbytes)
+
+
+@dataclass
+class _Set:
+    name: str
+    dmx_from: _Dmx
+    physical_from: float | None
+    physical_to: float | None
+    wheel_slot_index: int | None
+
+
+@dataclass
+class _Function:
+    name: str
+    attribute: str
+    dmx_from: _Dmx
+    default: _Dmx | None
+    physical_from: float | None
+    physical_to: float | None
+    wheel: str | None
+    channel_sets: list[_Set]
+
+
+@dataclass
+class _Logical:
+    attribute: str
+    channel_functions: list[_Function]
+
+
+@dataclass
+class _Chan:
+    """A DMXChannel as written (a template where geometry references instantiate it)."""
+
+    geometry: str | None
+    offset: list[int] | None
+    dmx_break: int | str
+    default: _Dmx | None
+    attribute: str
+    logical_channels: list[_Logical]
+    content: tuple  # what the capabilities are built from, to share them between equal channels
+    content_id: int = -1
+
+
+def _parse_channel(el: Element) -> _Chan:
+    """One DMXChannel element (GDTF 1.0 to 1.2) to plain data.
+
+    The DMX channel's own ``Default`` (GDTF 1.0/1.1) gives way to the ``Default`` of
+    its ``InitialFunction`` (1.2, ``Channel.LogicalChannel.Function``); the attribute
+    is that of the initial function's logical channel, else the first one's.
+    """
+    offset_text = (el.get("Offset") or "").strip()
+    offset = [int(p) for p in offset_text.split(",")] if offset_text and offset_text != "None" else None
+    brk_text = el.get("DMXBreak")
+    dmx_break: int | str = "Overwrite" if brk_text == "Overwrite" else int(brk_text or 1)
+    logicals = []
+    content = []
+    for lc in el.findall("LogicalChannel"):
+        funcs = []
+        for cf in lc.findall("ChannelFunction"):
+            sets = []
+            for cs in cf.findall("ChannelSet"):
+                wsi = cs.get("WheelSlotIndex")
+                sets.append(_Set(cs.get("Name") or "", _dmx_value(cs.get("DMXFrom")) or _Dmx(),
+                                 _num(cs.get("PhysicalFrom")), _num(cs.get("PhysicalTo")),
+                                 int(wsi) if wsi and wsi.strip().isdigit() and int(wsi) > 0 else None))
+            funcs.append(_Function(cf.get("Name") or "", cf.get("Attribute") or "NoFeature",
+                                   _dmx_value(cf.get("DMXFrom")) or _Dmx(), _dmx_value(cf.get("Default")),
+                                   _num(cf.get("PhysicalFrom")), _num(cf.get("PhysicalTo")),
+                                   cf.get("Wheel") or None, sets))
+            content.append((cf.get("Name"), cf.get("Attribute"), cf.get("DMXFrom"), cf.get("PhysicalFrom"),
+                            cf.get("PhysicalTo"), cf.get("Wheel"),
+                            tuple((cs.name, cs.dmx_from, cs.physical_from, cs.physical_to, cs.wheel_slot_index)
+                                  for cs in sets)))
+        logicals.append(_Logical(lc.get("Attribute") or "NoFeature", funcs))
+        content.append(("|", lc.get("Attribute")))
+    if not logicals:
+        logicals = [_Logical("NoFeature", [])]
+    default = _dmx_value(el.get("Default"))
+    attribute = logicals[0].attribute
+    initial = el.get("InitialFunction")
+    if initial:
+        parts = initial.rsplit(".", 2)
+        for lc in logicals:
+            for cf in lc.channel_functions:
+                if parts[-1] == cf.name and (len(parts) < 2 or parts[-2] == lc.attribute):
+                    default = cf.default if cf.default is not None else default
+                    attribute = lc.attribute
+    elif default is None and logicals[0].channel_functions:
+        default = logicals[0].channel_functions[0].default
+    return _Chan(el.get("Geometry"), offset, dmx_break, default, attribute, logicals, tuple(content))
+
+
+@dataclass
+class _Instance:
+    """One DMX channel of a mode as patched: a pygdtf channel on one geometry (reference)."""
+
+    channel: Any  # pygdtf.DmxChannel, shared between the instances of a template
+    geometry: str
+    offsets: list[int]
+    dmx_break: int
+    pixel: str | None
+
+
 class _Reader:
-    def __init__(self, ft, archive: SafeZip, source: str):
+    def __init__(self, ft, root: Element, archive: SafeZip, source: str):
         self.ft = ft
+        self.root = root.find("FixtureType")
         self.zip = archive
         self.source = source
-        self.lamp_k = None
+        self.lamp_k: float | None = None
+        self.warnings: list[str] = []
+        self.wheel_kind: dict[str, str] = {}
+        self._caps: dict[tuple[int, int], tuple[Capability, ...]] = {}
+        self._content_ids: dict[tuple, int] = {}
+
+    def _warn(self, text: str) -> None:
+        if text not in self.warnings:
+            self.warnings.append(text)
+
+    # -- wheels (read from the XML: pygdtf fills omitted colours with white) --
 
     def wheels(self) -> dict[str, Wheel]:
         out = {}
-        for w in getattr(self.ft, "wheels", []) or []:
+        collect = self.root.find("Wheels")
+        for w in collect.findall("Wheel") if collect is not None else []:
+            wname = w.get("Name") or ""
+            kind_of_wheel = self.wheel_kind.get(wname, "")
             slots = []
-            for s in getattr(w, "wheel_slots", []) or []:
-                name = s.name or None
-                media = getattr(s, "media_file_name", None)
-                image = data = None
-                if media is not None and getattr(media, "name", None):
-                    member = f"wheels/{media.name}.{getattr(media, 'extension', None) or 'png'}"
-                    if member in self.zip.names:
-                        image, data = f"{self.source}#{member}", self.zip.read(member)
-                facets = len(getattr(s, "facets", []) or [])
-                hexc = _cie_to_hex(getattr(s, "color", None))
-                if facets >= 2:
-                    kind = "Prism"
-                elif image is not None:
-                    kind = "Gobo"
-                elif name and name.lower() in ("open", "open/hole", "hole"):
-                    kind = "Open"
-                elif hexc and hexc != "#ffffff":
-                    kind = "Color"
-                else:
-                    kind = "Open" if not name or "open" in name.lower() else "Gobo"
-                slots.append(WheelSlot(type=kind, name=name, colors=(hexc,) if kind == "Color" else (),
-                                       image=image, image_bytes=data, facets=facets if kind == "Prism" else None))
+            for s in w.findall("Slot"):
+                slots.append(self._slot(s, kind_of_wheel))
             if slots:
-                out[w.name] = Wheel(w.name, tuple(slots))
+                out[wname] = Wheel(wname, tuple(slots))
         return out
 
-    def capabilities(self, lc, nbytes: int, key: str) -> tuple[Capability, ...]:
+    def _slot(self, s: Element, wheel_kind: str) -> WheelSlot:
+        name = (s.get("Name") or "").strip() or None
+        media = (s.get("MediaFileName") or "").strip()
+        image = data = None
+        if media:
+            for member in (f"wheels/{media}", f"wheels/{media}.png", f"wheels/{media}.svg"):
+                if member in self.zip.names:
+                    image, data = f"{self.source}#{member}", self.zip.read(member)
+                    break
+        facets = len(s.findall("Facet"))
+        hexc = None
+        if s.get("Color"):
+            try:
+                x, y, *_ = (float(v) for v in s.get("Color").split(","))
+                hexc = _cie_to_hex(x, y)
+            except ValueError:
+                hexc = None
+        lname = (name or "").lower()
+        if facets >= 2 or (wheel_kind == "Prism" and image is None and not _OPEN_WORDS.search(lname) and name):
+            return WheelSlot(type="Prism", name=name, facets=facets if facets >= 2 else None)
+        if image is not None:
+            return WheelSlot(type="Gobo", name=name, image=image, image_bytes=data)
+        if not name or _OPEN_WORDS.search(lname) or lname in ("white", "no gobo", "-"):
+            return WheelSlot(type="Open", name=name)
+        if hexc and hexc != "#ffffff":
+            return WheelSlot(type="Color", name=name, colors=(hexc,))
+        if wheel_kind == "Color" or (wheel_kind != "Gobo" and _color_of_name(lname)):
+            named = _color_of_name(lname)
+            if named and named != "#ffffff":
+                return WheelSlot(type="Color", name=name, colors=(named,))
+            return WheelSlot(type="Open", name=name)
+        if re.search(r"\bfrost\b", lname):
+            return WheelSlot(type="Frost", name=name)
+        if re.search(r"\bprism\b", lname):
+            return WheelSlot(type="Prism", name=name)
+        # a named gobo without an image: its pattern is unknown (the model renders it open and says so)
+        return WheelSlot(type="Gobo", name=name)
+
+    # -- modes -----------------------------------------------------------------
+
+    def _geometry(self, name: str | None):
+        tops = list(getattr(self.ft, "geometries", []) or [])
+        stack = list(tops)
+        while stack:
+            g = stack.pop(0)
+            if getattr(g, "name", None) == name:
+                return g
+            stack.extend(getattr(g, "geometries", []) or [])
+        return tops[0] if tops else None
+
+    def instances(self, mode_name: str, geometry: str | None, raw: list) -> list[_Instance]:
+        """The mode's DMX channels, instantiated along the geometry tree from the mode's geometry.
+
+        A channel on a geometry that a GeometryReference names is instantiated once per
+        reference, its offsets moved by the reference's break offset (``Overwrite``
+        channels take the reference's last break); channels are shared, never copied.
+        """
+        by_geometry: dict[str | None, list] = defaultdict(list)
+        for ch in raw:
+            by_geometry[ch.geometry].append(ch)
+        out: list[_Instance] = []
+        start = self._geometry(geometry)
+        if start is None:  # no geometry tree at all: the channels as written
+            return [_Instance(ch, str(ch.geometry), list(ch.offset), ch.dmx_break if isinstance(ch.dmx_break, int)
+                              else 1, None) for ch in raw if ch.offset]
+        stack = [start]
+        count = 0
+        while stack:
+            g = stack.pop()
+            is_ref = type(g).__name__ == "GeometryReference"
+            template = g.geometry if is_ref else g.name
+            for ch in by_geometry.get(template, ()):
+                count += 1
+                if count > MAX_MODE_INSTANCES:
+                    raise FormatError(self.source, f"DMXMode {mode_name!r}",
+                                      f"mode instantiates more than {MAX_MODE_INSTANCES} channels across its "
+                                      "geometry references (the limit showrender.formats.gdtf.MAX_MODE_INSTANCES)")
+                if not ch.offset:
+                    continue  # a virtual channel: no DMX slot
+                brk = ch.dmx_break
+                shift = 0
+                if is_ref:
+                    breaks = list(getattr(g, "breaks", []) or [])
+                    if brk == "Overwrite":
+                        chosen = breaks[-1] if breaks else None
+                        brk = chosen.dmx_break if chosen is not None else 1
+                    else:
+                        chosen = next((b for b in breaks if b.dmx_break == brk), None)
+                    if chosen is not None:
+                        shift = int(getattr(chosen.dmx_offset, "address", 1) or 1) - 1
+                elif brk == "Overwrite":
+                    brk = 1
+                out.append(_Instance(ch, str(g.name), [o + shift for o in ch.offset], int(brk),
+                                     str(g.name) if is_ref else None))
+            stack.extend(reversed(list(getattr(g, "geometries", []) or [])))
+        return out
+
+    def mode(self, mi: int, el: Element, channels: dict[str, Channel]) -> Mode:
+        name = str(el.get("Name") or f"Mode {mi + 1}")
+        collect = el.find("DMXChannels")
+        raw = []
+        for ci, c in enumerate(collect.findall("DMXChannel") if collect is not None else []):
+            try:
+                raw.append(_parse_channel(c))
+            except ValueError as err:
+                raise FormatError(self.source, f"DMXMode {name!r} DMXChannel {ci + 1}", str(err)) from None
+        for ch in raw:  # equal channels (repeated across modes) share one content id, and capabilities
+            ch.content_id = self._content_ids.setdefault(ch.content, len(self._content_ids))
+        slots: dict[int, ModeChannel] = {}
+        other_breaks = set()
+        for inst in self.instances(name, el.get("Geometry"), raw):
+            if inst.dmx_break != 1:
+                other_breaks.add(inst.dmx_break)
+                continue
+            ch = inst.channel
+            lcs = ch.logical_channels
+            attr = ch.attribute
+            label = f"{inst.geometry}_{attr}"
+            key = f"{name}/{label}"
+            n = 2
+            while key in channels:
+                key = f"{name}/{label} #{n}"
+                n += 1
+            nbytes = len(inst.offsets)
+            top = (1 << 8 * nbytes) - 1
+            # instances of one template (pixels, repeated modes) share its capabilities
+            ckey = (ch.content_id, nbytes)
+            if ckey not in self._caps:
+                self._caps[ckey] = (self.capabilities(lcs[0], nbytes, f"{ch.geometry}_{attr}") if lcs
+                                    else (Capability((0, top), "NoFunction"),))
+            caps = self._caps[ckey]
+            default = self._dmx(ch.default, nbytes) if ch.default is not None else None
+            channels[key] = Channel(key=key, name=label, capabilities=caps,
+                                    fine_keys=tuple(f"{key} fine{i or ''}" for i in range(nbytes - 1)),
+                                    resolution=nbytes, default_value=default, pixel=inst.pixel)
+            for b, off in enumerate(inst.offsets):
+                if off - 1 in slots:
+                    raise FormatError(self.source, f"DMXMode {name!r} channel {label!r} Offset",
+                                      f"offset {off} used twice in the mode")
+                if not 1 <= off <= MAX_OFFSET:
+                    raise FormatError(self.source, f"DMXMode {name!r} channel {label!r} Offset",
+                                      f"offset {off} (after the geometry reference's break offset) outside "
+                                      f"1..{MAX_OFFSET}, one universe")
+                text = label + ("" if b == 0 else " fine" if b == 1 else f" fine{b}")
+                slots[off - 1] = ModeChannel(offset=off - 1, channel=key, byte=b, label=text)
+        if other_breaks:
+            self._warn(f"mode {name!r}: channels on DMX break(s) {sorted(other_breaks)} are not patched "
+                       "(one DMX break per fixture)")
+        size = max(slots) + 1 if slots else 0
+        if size == 0:
+            self._warn(f"mode {name!r} has no DMX channels: patching it controls nothing")
+        mode_slots = tuple(slots.get(i, ModeChannel(offset=i, channel=None)) for i in range(size))
+        return Mode(name=name, channels=mode_slots)
+
+    # -- channel functions -> capabilities -------------------------------------
+
+    def capabilities(self, lc, nbytes: int, label: str) -> tuple[Capability, ...]:
         top = (1 << (8 * nbytes)) - 1
         funcs = list(getattr(lc, "channel_functions", []) or [])
         caps: list[Capability] = []
-        starts = []
-        for cf in funcs:
-            v = self._dmx(cf.dmx_from, nbytes)
-            starts.append(v)
+        starts = [min(self._dmx(cf.dmx_from, nbytes), top) for cf in funcs]
         for i, cf in enumerate(funcs):
             lo = starts[i]
             later = [s for s in starts[i + 1:] if s > lo]
@@ -174,7 +614,7 @@ class _Reader:
                 caps.append(Capability((caps[-1].dmx_range[1] + 1, lo - 1), "NoFunction"))
             elif not caps and lo > 0:
                 caps.append(Capability((0, lo - 1), "NoFunction"))
-            caps.extend(self.function(cf, lo, hi, nbytes))
+            caps.extend(self.function(cf, lo, hi, nbytes, label))
         if not caps:
             return (Capability((0, top), "NoFunction"),)
         if caps[-1].dmx_range[1] < top:
@@ -185,72 +625,243 @@ class _Reader:
     def _dmx(value, nbytes: int) -> int:
         v = int(getattr(value, "value", 0) or 0)
         b = int(getattr(value, "byte_count", nbytes) or nbytes)
+        b = min(max(b, 1), MAX_CHANNEL_BYTES)  # bounded by check_bounds; kept safe for direct callers
         shift = 8 * (nbytes - b)
         return v << shift if shift >= 0 else v >> -shift
 
-    def function(self, cf, lo: int, hi: int, nbytes: int) -> list[Capability]:
-        attr = str(getattr(cf, "attribute", "") or "")
+    def _set_ranges(self, cf, lo: int, hi: int, nbytes: int) -> list[tuple[int, int, Any]]:
+        """(from, to, channel set) sub-ranges of a function, in order; gaps belong to the set before."""
+        sets = sorted((cs for cs in (getattr(cf, "channel_sets", []) or [])), key=lambda cs: self._dmx(cs.dmx_from, nbytes))
+        out = []
+        for i, cs in enumerate(sets):
+            a = max(lo, self._dmx(cs.dmx_from, nbytes))
+            b = min(hi, self._dmx(sets[i + 1].dmx_from, nbytes) - 1) if i + 1 < len(sets) else hi
+            if out and a > out[-1][1] + 1:
+                out[-1] = (out[-1][0], a - 1, out[-1][2])
+            if b >= a:
+                out.append((a, b, cs))
+        if out and out[0][0] > lo:
+            out[0] = (lo, out[0][1], out[0][2])
+        return out
+
+    def _physical(self, cf, attr: str, label: str) -> tuple[float, float, bool]:
+        """PhysicalFrom, PhysicalTo and whether the range is known (not left at GDTF's defaults)."""
         pf, pt = _num(cf.physical_from), _num(cf.physical_to)
         pf = 0.0 if pf is None else pf
         pt = 1.0 if pt is None else pt
+        unit = physical_unit(attr)
+        known = not (unit not in ("None", "Percent", "ColorComponent") and _unset(pf, pt))
+        if unit == "Temperature" and known and max(abs(pf), abs(pt)) <= 1.0:
+            known = False  # a fraction where kelvin belong: no colour temperature is 1 K
+        return pf, pt, known
+
+    def function(self, cf, lo: int, hi: int, nbytes: int, label: str) -> list[Capability]:
+        attr = str(getattr(cf, "attribute", "") or "")
+        pf, pt, known = self._physical(cf, attr, label)
         rng = (lo, hi)
-        wheel = getattr(getattr(cf, "wheel", None), "str_link", None) or (str(cf.wheel) if getattr(cf, "wheel", None) else None)
-        if wheel and wheel.startswith("WheelCollect"):
-            wheel = None
+        fname = str(getattr(cf, "name", "") or "")
+        wheel = cf.wheel
         pct = (Entity(pf * 100, "%"), Entity(pt * 100, "%"))
-        if attr == "Dimmer":
-            return [Capability(rng, "Intensity", props={"brightness": pct})]
-        if attr in ("Pan", "Tilt"):
-            return [Capability(rng, attr, props={"angle": (Entity(pf, "deg"), Entity(pt, "deg"))})]
-        m = re.fullmatch(r"Color(?:Add|RGB)_([A-Z]+)", attr)
-        if m and m.group(1) in _ADD:
-            return [Capability(rng, "ColorIntensity", props={"brightness": pct}, extra={"color": _ADD[m.group(1)]})]
-        m = re.fullmatch(r"ColorSub_([CMY])", attr)
-        if m:
-            return [Capability(rng, "ColorIntensity", props={"brightness": pct}, extra={"color": _SUB[m.group(1)]})]
-        if attr in ("CTO", "CTC"):
-            lamp = self.lamp_k or 6500.0
-            return [Capability(rng, "ColorTemperature", props={"colorTemperature": (
-                Entity(lamp + (3200 - lamp) * pf, "K"), Entity(lamp + (3200 - lamp) * pt, "K"))})]
-        if attr == "Zoom":
-            return [Capability(rng, "Zoom", props={"angle": (Entity(pf, "deg"), Entity(pt, "deg"))})]
-        if re.fullmatch(r"Focus\d*", attr):
-            return [Capability(rng, "Focus", props={"distance": pct})]
-        if attr == "Iris":
-            return [Capability(rng, "Iris", props={"openPercent": pct})]
-        if re.fullmatch(r"Frost\d*", attr):
-            return [Capability(rng, "Frost", props={"frostIntensity": pct})]
-        m = re.fullmatch(r"(Gobo|Color|Prism|AnimationWheel)(\d+)(WheelIndex|SelectSpin|SelectShake|SelectEffects)?", attr)
-        if m and wheel:
-            kind = "WheelShake" if m.group(3) == "SelectShake" else "WheelSlot"
-            sets = [cs for cs in (getattr(cf, "channel_sets", []) or []) if getattr(cs, "wheel_slot_index", None)]
-            if sets:
-                return self.sets(sets, lo, hi, nbytes, kind, wheel)
-            return [Capability(rng, "WheelSlot", extra={"wheel": wheel})]
-        m = re.fullmatch(r"(Gobo|Prism|AnimationWheel)(\d+)Pos", attr)
-        if m:
-            target = f"{m.group(1)}{m.group(2)}"
-            kind = "PrismRotation" if m.group(1) == "Prism" else "WheelSlotRotation"
-            extra = {} if kind == "PrismRotation" else {"wheel": target}
-            return [Capability(rng, kind, props={"angle": (Entity(pf, "deg"), Entity(pt, "deg"))}, extra=extra)]
-        m = re.fullmatch(r"(Gobo|Prism|AnimationWheel)(\d+)PosRotate", attr)
-        if m:
-            target = f"{m.group(1)}{m.group(2)}"
-            kind = "PrismRotation" if m.group(1) == "Prism" else "WheelSlotRotation"
-            extra = {} if kind == "PrismRotation" else {"wheel": target}
-            # GDTF angular speed in deg/s, positive counter-clockwise; OFL's Hz are positive clockwise
-            return [Capability(rng, kind, props={"speed": (Entity(-pf / 360, "Hz"), Entity(-pt / 360, "Hz"))},
-                               extra=extra)]
-        if re.fullmatch(r"Shutter\d+", attr):
-            name = " ".join(str(getattr(cs, "name", "") or "") for cs in (getattr(cf, "channel_sets", []) or [])).lower()
-            effect = "Closed" if "closed" in name and "open" not in name else "Open"
-            return [Capability(rng, "ShutterStrobe", extra={"shutterEffect": effect})]
-        if re.fullmatch(r"Shutter\d+(Strobe|StrobeRandom|StrobePulse|StrobeRandomPulse|StrobePulseOpen|StrobePulseClose)", attr):
-            return [Capability(rng, "ShutterStrobe", props={"speed": (Entity(pf, "Hz"), Entity(pt, "Hz"))},
-                               extra={"shutterEffect": "Strobe", "randomTiming": "Random" in attr})]
-        if attr in ("NoFeature", ""):
+        for pattern, handler in _HANDLERS:
+            m = pattern.fullmatch(attr)
+            if m:
+                out = handler(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname)
+                if out is not None:
+                    return out
+                break
+        if attr in ("NoFeature", "") or re.fullmatch(r"NoFeature\d*", attr):
             return [Capability(rng, "NoFunction")]
         return [Capability(rng, "Generic", comment=attr)]
+
+    def _unknown(self, label: str, attr: str, what: str, pf: float, pt: float) -> None:
+        self._warn(f"{label}: {attr} physical range left unset in the file ({pf:g}..{pt:g}); {what}")
+
+    # one handler per attribute family ------------------------------------------
+
+    def _dimmer(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        return [Capability(rng, "Intensity", props={"brightness": pct})]
+
+    def _pan_tilt(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        kind = m.group(0)
+        if not known:
+            self._unknown(label, kind, f"using the fixture type's default {kind.lower()} range", pf, pt)
+            return [Capability(rng, kind, props={"angle": (Entity(0.0, "%"), Entity(100.0, "%"))})]
+        return [Capability(rng, kind, props={"angle": (Entity(pf, "deg"), Entity(pt, "deg"))})]
+
+    def _color_add(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        name = _ADD.get(m.group(2).upper())
+        if name is None:
+            return None
+        # ColorRGB_Cyan/Magenta/Yellow are emitters where the fixture adds light and
+        # filters where it has no additive emitter (the model decides by the whole mode)
+        return [Capability(rng, "ColorIntensity", props={"brightness": pct}, extra={"color": name})]
+
+    def _color_sub(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        name = _SUB.get(m.group(1).upper())
+        if name is None:
+            self._warn(f"{label}: ColorSub_{m.group(1)} (a {m.group(1)} filter flag) is not modelled; read as Generic")
+            return None
+        return [Capability(rng, "ColorIntensity", props={"brightness": pct}, extra={"color": name})]
+
+    def _color_temperature(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        attr = m.group(0)
+        if known:
+            ent = (Entity(pf, "K"), Entity(pt, "K"))
+        elif pf == pt == 0.0:
+            ent = (Entity(0.0, "%"), Entity(0.0, "%"))  # "CTC off": the lamp's own temperature
+        else:
+            # percent of the model's correction scale: -100 % is 3200 K (CTO), +100 % 10000 K (CTB)
+            lo, hi = {"CTO": (0.0, -100.0), "CTB": (0.0, 100.0), "CTC": (-100.0, 0.0)}[attr]
+            if pf > pt:
+                lo, hi = hi, lo
+            ent = (Entity(lo, "%"), Entity(hi, "%"))
+            self._unknown(label, attr, "using the lamp's temperature to 3200 K (CTO/CTC) or 10000 K (CTB)", pf, pt)
+        return [Capability(rng, "ColorTemperature", props={"colorTemperature": ent})]
+
+    def _hsb(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        part = m.group(1)
+        if part == "Hue":
+            if not known:
+                pf, pt = 0.0, 360.0
+            return [Capability(rng, "ColorHue", props={"angle": (Entity(pf, "deg"), Entity(pt, "deg"))})]
+        scale = 1.0 if max(abs(pf), abs(pt)) > 1.0 else 100.0  # Percent: 0..100, or written as 0..1
+        ent = (Entity(pf * scale, "%"), Entity(pt * scale, "%"))
+        if part == "Saturation":
+            return [Capability(rng, "ColorSaturation", props={"saturation": ent})]
+        if part == "Brightness":
+            return [Capability(rng, "Intensity", props={"brightness": ent})]
+        return None  # HSB_Quality: how the mix is made, not what
+
+    def _color_macro(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        out = []
+        parts = self._set_ranges(cf, rng[0], rng[1], nbytes) or [(rng[0], rng[1], None)]
+        for a, b, cs in parts:
+            text = f"{getattr(cs, 'name', '') or ''}" or fname
+            hexc = _color_of_name(text)
+            kelvin = re.search(r"(\d{4,5})\s*k\b", text.lower())
+            if hexc:
+                out.append(Capability((a, b), "ColorPreset", extra={"colors": (hexc,), "effectName": text}))
+            elif kelvin:
+                k = float(kelvin.group(1))
+                out.append(Capability((a, b), "ColorPreset", props={"colorTemperature": (Entity(k, "K"),) * 2},
+                                      extra={"effectName": text}))
+            elif _OPEN_WORDS.search(text) or _CLOSED_WORDS.search(text):
+                out.append(Capability((a, b), "NoFunction", comment=text))
+            else:
+                out.append(Capability((a, b), "Effect", extra={"effectName": text or m.group(0)}))
+        return out
+
+    def _wheel(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        fam, suffix = m.group(1), m.group(3)
+        if not wheel:
+            if fam == "Prism":
+                return [Capability(rng, "Prism")]
+            return None
+        if suffix in ("WheelSpin",):
+            return [Capability(rng, "WheelRotation", props={"speed": self._speed(cf, pf, pt, known, label)},
+                               extra={"wheel": wheel})]
+        if suffix in ("WheelIndex", "WheelRandom", "WheelAudio", "SelectEffects"):
+            return [Capability(rng, "WheelSlot", extra={"wheel": wheel}, comment=suffix)] if suffix == "SelectEffects" else None
+        kind = "WheelShake" if suffix in ("SelectShake", "WheelShake") else "WheelSlot"
+        sets = [cs for cs in (getattr(cf, "channel_sets", []) or []) if getattr(cs, "wheel_slot_index", None)]
+        if sets:
+            return self.sets(sets, rng[0], rng[1], nbytes, kind, wheel)
+        return [Capability(rng, kind, extra={"wheel": wheel})]
+
+    def _speed(self, cf, pf, pt, known, label) -> tuple[Entity, Entity]:
+        attr = str(cf.attribute)
+        if not known:
+            self._unknown(label, attr, "using slow..fast", pf, pt)
+            return (Entity(keyword="slow cw"), Entity(keyword="fast cw"))
+        # GDTF angular speed in deg/s, positive counter-clockwise; OFL's Hz are positive clockwise
+        return (Entity(-pf / 360, "Hz"), Entity(-pt / 360, "Hz"))
+
+    def _wheel_pos(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        target = f"{m.group(1)}{m.group(2)}"
+        kind = "PrismRotation" if m.group(1) == "Prism" else "WheelSlotRotation"
+        extra = {} if kind == "PrismRotation" else {"wheel": target}
+        if m.group(3) == "PosRotate":
+            return [Capability(rng, kind, props={"speed": self._speed(cf, pf, pt, known, label)}, extra=extra)]
+        if not known:
+            self._unknown(label, m.group(0), "using 0..360 deg", pf, pt)
+            pf, pt = 0.0, 360.0
+        return [Capability(rng, kind, props={"angle": (Entity(pf, "deg"), Entity(pt, "deg"))}, extra=extra)]
+
+    def _zoom(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        if not known or min(pf, pt) <= 0.0:
+            self._unknown(label, "Zoom", "using the fixture type's default lens range", pf, pt)
+            return [Capability(rng, "Zoom", props={"angle": (Entity(0.0, "%"), Entity(100.0, "%"))})]
+        return [Capability(rng, "Zoom", props={"angle": (Entity(pf, "deg"), Entity(pt, "deg"))})]
+
+    def _focus(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        return [Capability(rng, "Focus", props={"distance": pct})]
+
+    def _iris(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        return [Capability(rng, "Iris", props={"openPercent": pct})]
+
+    def _frost(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        return [Capability(rng, "Frost", props={"frostIntensity": pct})]
+
+    def _shutter(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        """Shutter(n) and its strobe kinds, split by channel set where the sets name open/closed.
+
+        A strobe function (or set) whose name means open/on ("Light ON", "Open",
+        "Strobe off") is open there; one meaning off/closed ("Light Off", "LED OFF") is
+        closed; the rest strobes at the function's frequencies (``slow``..``fast`` where
+        the file leaves them unset).
+        """
+        strobe = m.group(1) or ""
+        parts = self._set_ranges(cf, rng[0], rng[1], nbytes) or [(rng[0], rng[1], None)]
+        out: list[Capability] = []
+        for a, b, cs in parts:
+            text = f"{fname} {getattr(cs, 'name', '') or ''}".strip()
+            # the function's name first ("Strobe Off" with a set "Off" is open), then the set's
+            meaning = self._open_closed(fname) or self._open_closed(getattr(cs, "name", "") or "")
+            if meaning is None and not strobe:
+                meaning = "Open"
+            if meaning is not None:
+                out.append(Capability((a, b), "ShutterStrobe", extra={"shutterEffect": meaning}, comment=text))
+                continue
+            if cs is not None and len(parts) > 1:
+                spf, spt = _num(cs.physical_from), _num(cs.physical_to)
+                spf = pf if spf is None else spf
+                spt = pt if spt is None else spt
+            else:
+                spf, spt = pf, pt
+            if known and not _unset(spf, spt) and min(spf, spt) > 0:
+                speed = (Entity(spf, "Hz"), Entity(spt, "Hz"))
+            elif known and spf == spt and spf > 0:
+                speed = (Entity(spf, "Hz"), Entity(spt, "Hz"))
+            else:
+                first = f"{getattr(parts[0][2], 'name', '') or ''}".lower()
+                speed = ((Entity(keyword="fast"), Entity(keyword="slow")) if "fast" in first
+                         else (Entity(keyword="slow"), Entity(keyword="fast")))
+            effect = "Pulse" if "Pulse" in strobe else "Strobe"
+            out.append(Capability((a, b), "ShutterStrobe", props={"speed": speed},
+                                  extra={"shutterEffect": effect if effect == "Strobe" else "Strobe",
+                                         "randomTiming": "Random" in strobe}, comment=text))
+        return out
+
+    @staticmethod
+    def _open_closed(text: str) -> str | None:
+        """``Open``/``Closed`` where a name says so without naming a strobe or pulse, else None."""
+        t = text.strip()
+        if not t:
+            return None
+        if re.search(r"\b(no\s*strobe|strobe\s*off)\b", t, re.I):
+            return "Open"
+        if _STROBE_WORDS.search(t):
+            return None
+        if _CLOSED_WORDS.search(t):
+            return "Closed"
+        if _OPEN_WORDS.search(t):
+            return "Open"
+        return None
+
+    def _strobe_rate(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        if not known or physical_unit(m.group(0)) != "Frequency":
+            return [Capability(rng, "StrobeSpeed", props={"speed": (Entity(keyword="slow"), Entity(keyword="fast"))})]
+        return [Capability(rng, "StrobeSpeed", props={"speed": (Entity(pf, "Hz"), Entity(pt, "Hz"))})]
 
     def sets(self, sets, lo, hi, nbytes, kind, wheel) -> list[Capability]:
         out = []
@@ -272,66 +883,128 @@ class _Reader:
             out.append(Capability((cur, hi), "NoFunction"))
         return out
 
-    def profile(self) -> FixtureProfile:
+    # -- the fixture type ------------------------------------------------------
+
+    def _beam(self) -> dict[str, float | None]:
+        """The first Beam geometry's stated figures (None where the file omits one)."""
+        geoms = self.root.find("Geometries")
+        beam = next(geoms.iter("Beam"), None) if geoms is not None else None
+        out: dict[str, float | None] = {}
+        for key, attr in (("flux", "LuminousFlux"), ("kelvin", "ColorTemperature"), ("angle", "BeamAngle"),
+                          ("field", "FieldAngle")):
+            v = _num(beam.get(attr)) if beam is not None else None
+            out[key] = v if v is not None and v > 0 else None
+        if beam is not None and out["angle"] is None and out["field"] is None:
+            self._warn("beam geometry states no beam or field angle; using the fixture type's default")
+        return out
+
+    def _wheel_kinds(self, modes: list[Element]) -> None:
+        for mode in modes:
+            for cf in mode.iter("ChannelFunction"):
+                w, a = cf.get("Wheel"), cf.get("Attribute") or ""
+                mm = re.match(r"(Gobo|Color|Prism|AnimationWheel)\d", a)
+                if w and mm:
+                    self.wheel_kind.setdefault(w, mm.group(1))
+
+    def profile(self, mode_elements: list[Element]) -> FixtureProfile:
         ft = self.ft
-        beam = _beam(getattr(ft, "geometries", None))
-        self.lamp_k = _num(getattr(beam, "color_temperature", None)) if beam is not None else None
-        angle = _num(getattr(beam, "beam_angle", None)) if beam is not None else None
-        flux = _num(getattr(beam, "luminous_flux", None)) if beam is not None else None
+        beam = self._beam()
+        self.lamp_k = beam["kelvin"]
+        self._wheel_kinds(mode_elements)
         wheels = self.wheels()
         channels: dict[str, Channel] = {}
-        modes = []
-        for mi, dm in enumerate(getattr(ft, "dmx_modes", []) or []):
-            slots: dict[int, ModeChannel] = {}
-            for ci, ch in enumerate(getattr(dm, "dmx_channels", []) or []):
-                offsets = list(getattr(ch, "offset", None) or [])
-                if not offsets or getattr(ch, "dmx_break", 1) not in (1, None, "Overwrite"):
-                    continue  # virtual channel, or on another DMX break: not patched at this address
-                if any(not isinstance(o, int) or not 1 <= o <= 512 for o in offsets):
-                    raise FormatError(self.source, f"DMXModes[{mi}].DMXChannels[{ci}].Offset",
-                                      f"expected offsets 1..512, found {offsets}")
-                lcs = list(getattr(ch, "logical_channels", []) or [])
-                key = f"{getattr(ch, 'name', None) or ch.attribute}" if lcs else f"{dm.name}:{ci}"
-                key = f"{dm.name}/{key}"
-                nbytes = len(offsets)
-                caps = self.capabilities(lcs[0], nbytes, key) if lcs else (Capability((0, (1 << 8 * nbytes) - 1), "NoFunction"),)
-                default = None
-                dv = getattr(ch, "default", None)
-                if dv is not None:
-                    default = self._dmx(dv, nbytes)
-                channels[key] = Channel(key=key, name=str(getattr(ch, "name", "") or getattr(lcs[0], "attribute", key)) if lcs else key,
-                                        capabilities=caps, fine_keys=tuple(f"{key} fine{i or ''}" for i in range(nbytes - 1)),
-                                        resolution=nbytes, default_value=default)
-                for b, off in enumerate(offsets):
-                    if off - 1 in slots:
-                        raise FormatError(self.source, f"DMXModes[{mi}].DMXChannels[{ci}].Offset",
-                                          f"offset {off} used twice in mode {dm.name!r}")
-                    label = channels[key].name + ("" if b == 0 else " fine" if b == 1 else f" fine{b}")
-                    slots[off - 1] = ModeChannel(offset=off - 1, channel=key, byte=b, label=label)
-            size = max(slots) + 1 if slots else 0
-            mode_slots = tuple(slots.get(i, ModeChannel(offset=i, channel=None)) for i in range(size))
-            modes.append(Mode(name=str(dm.name), channels=mode_slots))
+        modes = [self.mode(mi, el, channels) for mi, el in enumerate(mode_elements)]
         if not modes:
             raise FormatError(self.source, "DMXModes", "the fixture type has no DMX modes")
         from showrender.formats.ofl_json import _ranges_from_channels
 
-        physical = Physical(lumens=flux or None, color_temperature_k=self.lamp_k or None,
+        angle = beam["angle"] or beam["field"]
+        physical = Physical(lumens=beam["flux"], color_temperature_k=self.lamp_k,
                             lens_deg=(angle, angle) if angle else None, **_ranges_from_channels(channels))
         zooms = [e.number for ch in channels.values() for c in ch.capabilities if c.type == "Zoom"
-                 for e in c.props.get("angle", ())]
+                 for e in c.props.get("angle", ()) if e.unit == "deg"]
         if zooms:
             physical = Physical(**{**physical.__dict__, "lens_deg": (min(zooms), max(zooms))})
+        elif any(c.type == "Zoom" for ch in channels.values() for c in ch.capabilities):
+            physical = Physical(**{**physical.__dict__, "lens_deg": None})  # zoom range unknown: the model's default
         return FixtureProfile(name=str(ft.name or ""), manufacturer=str(ft.manufacturer or ""), channels=channels,
                               modes=tuple(modes), wheels=wheels, physical=physical,
-                              short_name=getattr(ft, "short_name", None), source=self.source, format="gdtf")
+                              short_name=getattr(ft, "short_name", None), source=self.source, format="gdtf",
+                              warnings=tuple(self.warnings))
+
+
+_W = r"(Gobo|Color|Prism|AnimationWheel)(\d+)"
+_HANDLERS: tuple[tuple[re.Pattern, Any], ...] = tuple((re.compile(p), h) for p, h in (
+    (r"Dimmer", _Reader._dimmer),
+    (r"Pan|Tilt", _Reader._pan_tilt),
+    (r"Color(Add|RGB)_([A-Za-z]+)", _Reader._color_add),
+    (r"ColorSub_([A-Za-z]+)", _Reader._color_sub),
+    (r"CTO|CTC|CTB", _Reader._color_temperature),
+    (r"HSB_(Hue|Saturation|Brightness|Quality)", _Reader._hsb),
+    (r"ColorMacro\d*", _Reader._color_macro),
+    (_W + r"(WheelIndex|WheelSpin|WheelRandom|WheelAudio|WheelShake|SelectSpin|SelectShake|SelectEffects)?",
+     _Reader._wheel),
+    (r"(Gobo|Prism|AnimationWheel)(\d+)(Pos|PosRotate)", _Reader._wheel_pos),
+    (r"Zoom", _Reader._zoom),
+    (r"Focus\d*", _Reader._focus),
+    (r"Iris", _Reader._iris),
+    (r"Frost\d*", _Reader._frost),
+    (r"Shutter\d+(Strobe\w*)?", _Reader._shutter),
+    (r"StrobeRate|StrobeFrequency", _Reader._strobe_rate),
+))
+
+
+def _without_modes(root: Element) -> bytes:
+    """description.xml without DMXModes, for pygdtf (the modes are instantiated here)."""
+    ft = root.find("FixtureType")
+    modes = ft.find("DMXModes")
+    if modes is None:
+        return tostring(root)
+    index = list(ft).index(modes)
+    ft.remove(modes)
+    try:
+        return tostring(root)
+    finally:
+        ft.insert(index, modes)
+
+
+_CACHE: OrderedDict[tuple[str, str], FixtureProfile] = OrderedDict()
+#: Profiles kept per (path, content hash): a rig patches the same fixture type many times.
+CACHE_SIZE = 32
+#: The largest .gdtf file read (real ones are under 50 MB, mostly models and images).
+MAX_ARCHIVE_BYTES = 512 * 1024 * 1024
 
 
 def read(path: str | Path, **_: Any) -> FixtureProfile:
-    import pygdtf
-
+    """The fixture type in a ``.gdtf`` file (cached per path and content hash; treat it as read-only)."""
     path = Path(path)
     if path.suffix.lower() != ".gdtf":
         raise NotMine()
+    try:
+        size = path.stat().st_size
+        if size > MAX_ARCHIVE_BYTES:
+            raise FormatError(path, None, f"file of {size} bytes, more than the limit of {MAX_ARCHIVE_BYTES} "
+                                          "(showrender.formats.gdtf.MAX_ARCHIVE_BYTES)")
+        digest = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+    except OSError as err:
+        raise FormatError(path, None, f"cannot read the file ({err.strerror or err})") from None
+    key = (str(path), digest.hexdigest())
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    profile = _read(path)
+    _CACHE[key] = profile
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return profile
+
+
+def _read(path: Path) -> FixtureProfile:
+    import pygdtf
+
     archive = SafeZip(path)
     if "description.xml" not in archive.names:
         raise FormatError(path, "description.xml", "a GDTF archive needs description.xml")
@@ -346,13 +1019,16 @@ def read(path: str | Path, **_: Any) -> FixtureProfile:
         raise FormatError(path, "description.xml", f"invalid XML at line {err.position[0]}: {err}") from None
     if root.tag != "GDTF" or root.find("FixtureType") is None:
         raise FormatError(path, "description.xml", f"expected <GDTF><FixtureType>, found <{root.tag}>")
+    check_bounds(root, path)
+    modes_el = root.find("FixtureType").find("DMXModes")
+    mode_elements = modes_el.findall("DMXMode") if modes_el is not None else []
     try:
-        ft = pygdtf.FixtureType(dsc_file=io.BytesIO(data))
-    except (ValueError, TypeError, AttributeError, KeyError, IndexError) as err:
+        ft = pygdtf.FixtureType(dsc_file=io.BytesIO(_without_modes(root)))
+    except (ValueError, TypeError, AttributeError, KeyError, IndexError, RecursionError) as err:
         raise FormatError(path, "description.xml", f"not a fixture type pygdtf can read ({type(err).__name__}: {err})") from None
     try:
-        return _Reader(ft, archive, str(path)).profile()
-    except (ValueError, TypeError, AttributeError, KeyError, IndexError) as err:
+        return _Reader(ft, root, archive, str(path)).profile(mode_elements)
+    except (ValueError, TypeError, AttributeError, KeyError, IndexError, RecursionError) as err:
         raise FormatError(path, "description.xml", f"unusable fixture type ({type(err).__name__}: {err})") from None
 
 
