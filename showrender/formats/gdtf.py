@@ -270,6 +270,18 @@ def _color_of_name(text: str) -> str | None:
     return None
 
 
+def _kelvin_of_name(text: str) -> float | None:
+    """A colour temperature named in a slot or set name (``CTB 8000K``, ``CTO``), or None."""
+    m = re.search(r"(\d{4,5})\s*k\b", text.lower())
+    if m:
+        return float(m.group(1))
+    if re.search(r"\bcto\b", text.lower()):
+        return 3200.0
+    if re.search(r"\bctb\b", text.lower()):
+        return 8000.0
+    return None
+
+
 def _cie_to_hex(x: float | None, y: float | None) -> str | None:
     if not x or not y:
         return None
@@ -459,18 +471,25 @@ class _Reader:
             except ValueError:
                 hexc = None
         lname = (name or "").lower()
-        if facets >= 2 or (wheel_kind == "Prism" and image is None and not _OPEN_WORDS.search(lname) and name):
+        open_name = not name or bool(_OPEN_WORDS.search(lname)) or lname in ("white", "no gobo", "-")
+        if facets >= 2 or (wheel_kind == "Prism" and not open_name):
             return WheelSlot(type="Prism", name=name, facets=facets if facets >= 2 else None)
-        if image is not None:
-            return WheelSlot(type="Gobo", name=name, image=image, image_bytes=data)
-        if not name or _OPEN_WORDS.search(lname) or lname in ("white", "no gobo", "-"):
-            return WheelSlot(type="Open", name=name)
-        if hexc and hexc != "#ffffff":
-            return WheelSlot(type="Color", name=name, colors=(hexc,))
-        if wheel_kind == "Color" or (wheel_kind != "Gobo" and _color_of_name(lname)):
-            named = _color_of_name(lname)
+        if wheel_kind == "Color" or (wheel_kind != "Gobo" and image is None and (hexc or _color_of_name(lname))):
+            # a colour wheel's slot filters the beam, whatever picture the file gives it
+            if open_name:
+                return WheelSlot(type="Open", name=name)
+            named = hexc if hexc and hexc != "#ffffff" else _color_of_name(lname)
+            kelvin = _kelvin_of_name(lname)
             if named and named != "#ffffff":
                 return WheelSlot(type="Color", name=name, colors=(named,))
+            if kelvin is not None:
+                return WheelSlot(type="Color", name=name, color_temperature=Entity(kelvin, "K"))
+            if open_name or named == "#ffffff" or image is None:
+                return WheelSlot(type="Open", name=name)
+            return WheelSlot(type="Color", name=name)  # a filter of unknown colour: the model passes it white
+        if image is not None and lname not in ("open", "open/hole", "hole", "no gobo", "no function"):
+            return WheelSlot(type="Gobo", name=name, image=image, image_bytes=data)
+        if open_name:
             return WheelSlot(type="Open", name=name)
         if re.search(r"\bfrost\b", lname):
             return WheelSlot(type="Frost", name=name)
@@ -738,11 +757,10 @@ class _Reader:
         for a, b, cs in parts:
             text = f"{getattr(cs, 'name', '') or ''}" or fname
             hexc = _color_of_name(text)
-            kelvin = re.search(r"(\d{4,5})\s*k\b", text.lower())
+            k = _kelvin_of_name(text)
             if hexc:
                 out.append(Capability((a, b), "ColorPreset", extra={"colors": (hexc,), "effectName": text}))
-            elif kelvin:
-                k = float(kelvin.group(1))
+            elif k is not None:
                 out.append(Capability((a, b), "ColorPreset", props={"colorTemperature": (Entity(k, "K"),) * 2},
                                       extra={"effectName": text}))
             elif _OPEN_WORDS.search(text) or _CLOSED_WORDS.search(text):
