@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from showrender.cli import params
+
 
 def _cue_range(text: str | None) -> tuple[float, float] | None:
     from showrender.errors import ShowrenderError
@@ -30,9 +32,9 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
 @click.option("--cues", "cue_range", help="Only these cues, e.g. 5-12 or 3.5.")
 @click.option("--from", "start", help="Start time: seconds or HH:MM:SS:FF.")
 @click.option("--to", "end", help="End time (exclusive): seconds or HH:MM:SS:FF.")
-@click.option("--scale", type=float, default=1.0, show_default=True, help="Draft resolution: 1/k (0.5, 0.25).")
+@click.option("--scale", type=params.SCALE, default=1.0, show_default=True, help="Draft resolution: 1/k (0.5, 0.25).")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:N or auto.")
-@click.option("--fog-steps", type=int, default=None, help="Override the show's render.fog_steps.")
+@click.option("--fog-steps", type=params.FOG_STEPS, default=None, help="Override the show's render.fog_steps.")
 @click.option("--codec", type=click.Choice(["h264", "hevc10", "prores"]), help="Override the show's video codec.")
 @click.option("--caption/--no-caption", default=None, help="Burn cue and timecode into the movie.")
 @click.option("--exr-compression", type=click.Choice(["zip", "zips", "piz", "dwaa", "dwab", "none"]))

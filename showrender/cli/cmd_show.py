@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from showrender.cli import params
+
 _ALLOW = click.option("--allow-outside", is_flag=True, help="Allow paths outside the show's folder tree.")
 
 
@@ -38,7 +40,7 @@ def check(show: Path, allow_outside: bool) -> None:
 @cli.command("cues")
 @click.argument("show", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print the segments as JSON.")
-@click.option("--min-hold", type=float, help="Seconds a recorded state must stay to count as a hold.")
+@click.option("--min-hold", type=params.POSITIVE, help="Seconds a recorded state must stay to count as a hold.")
 @_ALLOW
 def cues(show: Path, as_json: bool, min_hold: float | None, allow_outside: bool) -> None:
     """Print the holds and transitions of SHOW (the cue split of a recording)."""
@@ -66,7 +68,7 @@ def cues(show: Path, as_json: bool, min_hold: float | None, allow_outside: bool)
 @click.argument("show", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Timeline to write (.showrec, .csv, .show/.ola by extension).")
-@click.option("--rate", type=float, default=44.0, show_default=True, help="DMX frames per second.")
+@click.option("--rate", type=params.POSITIVE, default=44.0, show_default=True, help="DMX frames per second.")
 @_ALLOW
 def play(show: Path, out: Path, rate: float, allow_outside: bool) -> None:
     """Play SHOW's cue list out to the DMX timeline a recording of the desk would hold."""
@@ -100,7 +102,7 @@ def play(show: Path, out: Path, rate: float, allow_outside: bool) -> None:
                    "[default: ../fixtures beside the workspace's folder]")
 @click.option("--lights", help="Venue light ids for the drawn fixtures in patch order, comma separated; '-' leaves "
                                "that fixture without a light  [default: all, in order]")
-@click.option("--fps", type=float, default=30.0, show_default=True)
+@click.option("--fps", type=params.POSITIVE, default=30.0, show_default=True)
 def import_qxw(workspace: Path, out: Path, venue: Path, chaser, folders, lights, fps) -> None:
     """Import a QLC+ workspace's fixtures and one chaser (its scenes, sequences, collections,
     nested chasers and EFX) as a show."""

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
 import click
+
+from showrender.cli import params
 
 
 @click.command("still")
@@ -15,7 +18,7 @@ import click
 @click.option("-o", "--out", "out", required=True, type=click.Path(path_type=Path), help="EXR file to write (linear).")
 @click.option("--png", type=click.Path(path_type=Path), help="Also write a display preview (exposure, tone map, sRGB).")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:N or auto.")
-@click.option("--fog-steps", type=int, default=None, help="Ray-march steps inside each beam  [default: 8]")
+@click.option("--fog-steps", type=params.FOG_STEPS, default=None, help="Ray-march steps inside each beam  [default: 8]")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the fog march jitter.")
 @click.option("--exposure-ev", default="auto", show_default=True,
               help="Stops of exposure for the PNG, or 'auto' (log-average to mid-grey).")
@@ -42,6 +45,8 @@ def cli(venue, look, out, png, device, fog_steps, seed, exposure_ev, full_float,
             exposure_ev = float(exposure_ev)
         except ValueError:
             raise ShowrenderError(f"--exposure-ev: expected a number or 'auto', found {exposure_ev!r}") from None
+        if not math.isfinite(exposure_ev):
+            raise ShowrenderError(f"--exposure-ev: expected a finite number, found {exposure_ev}")
     from showrender.pipeline.device import resolve_device
 
     resolve_device(device, advice="--device cpu")  # the CLI's wording for a missing GPU

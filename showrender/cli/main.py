@@ -8,7 +8,10 @@ Underscores in a file name become dashes in the command name.
 
 from __future__ import annotations
 
+import errno
 import importlib
+import os
+import re
 import sys
 from pathlib import Path
 
@@ -18,9 +21,98 @@ from showrender import __version__
 from showrender.errors import ShowrenderError
 
 _HERE = Path(__file__).parent
+MAX_MESSAGE = 1000  # characters of one error line; a message quoting a whole file is cut
+
+# OS errors that are the environment's, not a bug: a missing or unwritable
+# path, a full disk. They get one line; any other OSError keeps its traceback.
+_ENVIRONMENT_ERRNOS = {
+    errno.ENOENT, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EISDIR,
+    errno.ENOTDIR, errno.ENAMETOOLONG, errno.ELOOP, errno.EEXIST, errno.ENXIO, errno.EBUSY, errno.EMFILE,
+}
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def one_line(text: str) -> str:
+    """``text`` as one printable line: lines joined by " | ", control characters (NUL...)
+    shown as ``\\xNN``, cut at MAX_MESSAGE characters."""
+    parts = [p.strip() for p in str(text).replace("\r", "\n").split("\n")]
+    line = " | ".join(p for p in parts if p)
+    line = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", line.replace("\t", " "))
+    return line if len(line) <= MAX_MESSAGE else line[: MAX_MESSAGE - 3] + "..."
+
+
+def _fail(message: str) -> None:
+    click.echo(f"error: {one_line(message)}", err=True)
+    sys.exit(2)
+
+
+class CheckedPath(click.Path):
+    """A click.Path that first refuses what no file system takes: a NUL byte, a name
+    longer than the file system's NAME_MAX or a path longer than PATH_MAX (one line,
+    exit 2, instead of ValueError or OSError from deep inside a reader)."""
+
+    @classmethod
+    def of(cls, inner: click.Path) -> CheckedPath:
+        checked = cls.__new__(cls)
+        checked.__dict__.update(inner.__dict__)  # the same settings (exists, dir_okay, path_type...)
+        return checked
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, (str, bytes, os.PathLike)):
+            problem = path_problem(os.fspath(value))
+            if problem:
+                self.fail(problem, param, ctx)
+        return super().convert(value, param, ctx)
+
+
+def path_problem(text: str | bytes) -> str | None:
+    """Why ``text`` cannot be a path on this system, or None."""
+    raw = os.fsencode(text)
+    if b"\0" in raw:
+        return "the path contains a NUL byte"
+    try:
+        name_max, path_max = os.pathconf(".", "PC_NAME_MAX"), os.pathconf(".", "PC_PATH_MAX")
+    except (OSError, ValueError, AttributeError):
+        name_max, path_max = 255, 4096
+    if len(raw) >= path_max:
+        return f"the path is {len(raw)} bytes long (this system takes fewer than {path_max})"
+    longest = max((len(part) for part in raw.split(b"/")), default=0)
+    if longest > name_max:
+        return f"a name in the path is {longest} bytes long (this system takes at most {name_max})"
+    return None
+
+
+def check_paths(command: click.Command) -> click.Command:
+    """Wrap every path parameter of ``command`` (and of its subcommands) in CheckedPath."""
+    for param in command.params:
+        if isinstance(param.type, click.Path) and not isinstance(param.type, CheckedPath):
+            param.type = CheckedPath.of(param.type)
+    if isinstance(command, click.Group):
+        for sub in command.commands.values():
+            check_paths(sub)
+    return command
 
 
 class LazyGroup(click.Group):
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        """click's own main, but every error it reports (a bad option, a missing
+        argument) is one line on stderr, exit 2, like the commands' own errors."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, False, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, False, **extra)
+        except click.UsageError as err:
+            command = err.ctx.command_path if err.ctx is not None else "showrender"
+            click.echo(f"error: {one_line(f'{command}: {err.format_message()} (see {command} --help)')}", err=True)
+            sys.exit(err.exit_code)
+        except click.ClickException as err:
+            click.echo(f"error: {one_line(err.format_message())}", err=True)
+            sys.exit(err.exit_code)
+        except click.Abort:
+            click.echo("aborted", err=True)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
     def list_commands(self, ctx: click.Context) -> list[str]:
         names = [p.stem[4:].replace("_", "-") for p in _HERE.glob("cmd_*.py")]
         return sorted(names)
@@ -29,14 +121,18 @@ class LazyGroup(click.Group):
         if not (_HERE / f"cmd_{name.replace('-', '_')}.py").exists():
             return None
         module = importlib.import_module(f"showrender.cli.cmd_{name.replace('-', '_')}")
-        return module.cli
+        return check_paths(module.cli)
 
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
         except ShowrenderError as err:
-            click.echo(f"error: {err}", err=True)
-            sys.exit(2)
+            _fail(str(err))
+        except OSError as err:
+            if err.errno not in _ENVIRONMENT_ERRNOS:
+                raise
+            where = err.filename if err.filename is not None else "<input>"
+            _fail(f"{where}: {err.strerror or err}")
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)
             sys.exit(130)

@@ -8,31 +8,49 @@ pixel type, compression and header attributes.
 from __future__ import annotations
 
 import os
+import sys
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from showrender.errors import FormatError
+from showrender.formats import limits
 from showrender.formats.atomic import remove_quietly, temp_path
 from showrender.formats.registry import Format, registry
 
 if TYPE_CHECKING:
     import torch
 
+MAX_CHANNELS = 1024  # a multi-layer EXR of many AOVs has tens; the header's count is read before pixels
 COMPRESSIONS = ("zip", "zips", "piz", "dwaa", "dwab", "none")
 _COMPRESSION_NAMES = {"none": "NO"}
 
 
 def open_image(path: Path, kind: str = "image"):
-    """An OpenImageIO ImageInput for ``path`` (the caller closes it), or one clear error."""
+    """An OpenImageIO ImageInput for ``path`` (the caller closes it), or one clear error.
+
+    The size in the header is checked against ``max_image_pixels`` before any
+    pixel is decoded: a 1.5 MB PNG can claim 40,000 x 40,000 (6.4 GB as float).
+    """
     import OpenImageIO as oiio
 
     if not path.is_file():
         raise FormatError(path, None, f"no such {kind} file")
-    inp = oiio.ImageInput.open(str(path))
+    with quiet_stderr() as leaked:
+        inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise FormatError(path, None, f"cannot read image: {_oiio_error(oiio)}")
+        raise FormatError(path, None, f"cannot read image: {_oiio_error(oiio.geterror, leaked)}")
+    spec = inp.spec()
+    pixels = max(spec.width, 0) * max(spec.height, 0) * max(spec.depth, 1)
+    if pixels > limits.limit("max_image_pixels") or spec.nchannels > MAX_CHANNELS:
+        inp.close()
+        if spec.nchannels > MAX_CHANNELS:
+            raise FormatError(path, None, f"the header claims {spec.nchannels} channels (at most {MAX_CHANNELS} read)")
+        raise FormatError(path, None, limits.over("max_image_pixels", f"the header claims {spec.width} x {spec.height}"
+                                                  + (f" x {spec.depth}" if spec.depth > 1 else "") + " pixels"))
     return inp
 
 
@@ -46,9 +64,10 @@ def read_exr(path: str | Path) -> tuple[np.ndarray, list[str]]:
     inp = open_image(path)
     try:
         spec = inp.spec()
-        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
+        with quiet_stderr() as leaked:
+            pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
         if pixels is None:
-            raise FormatError(path, None, f"cannot read pixels: {inp.geterror() or 'truncated file?'}")
+            raise FormatError(path, None, f"cannot read pixels: {_oiio_error(inp.geterror, leaked, 'truncated file?')}")
         names = list(spec.channelnames)
     finally:
         inp.close()
@@ -145,9 +164,45 @@ def read_exr_header(path: str | Path) -> dict[str, Any]:
         return dict(f.header())
 
 
-def _oiio_error(oiio) -> str:
-    message = oiio.geterror() or "unknown format"
-    return message.strip().splitlines()[0] if message.strip() else "unknown format"
+def _oiio_error(geterror, leaked: list[str] | None = None, default: str = "unknown format") -> str:
+    """OpenImageIO's error as one line: its first line, else what the C libraries
+    printed (libpng writes its own errors to stderr), else ``default``.
+
+    The text can quote the file's bytes and so need not be UTF-8, which the
+    bindings cannot decode (a quarter of fuzzed EXRs): that error is then named.
+    """
+    try:
+        message = geterror() or ""
+    except UnicodeDecodeError:
+        message = "(OpenImageIO's error text is not UTF-8: a corrupt header?)"
+    for text in (message, *(leaked or ())):
+        lines = [line.strip() for line in text.splitlines() if line.strip()]
+        if lines:
+            return lines[0]
+    return default
+
+
+@contextmanager
+def quiet_stderr():
+    """Capture what C libraries write straight to file descriptor 2 (libpng's
+    "libpng error: ..."), so that an error stays one line; yields a list that
+    holds the captured text once the block ends."""
+    captured: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):  # no usable fd 2 (embedded use): nothing to capture
+        yield captured
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.append(sink.read(64 * 1024).decode("utf-8", errors="replace"))
 
 
 registry("image").register(

@@ -6,7 +6,6 @@ expected and what was found, as a :class:`FormatError`.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -135,21 +134,11 @@ class Fields:
 
 
 def load_json(path: Path) -> Any:
-    """Parse a JSON file, turning syntax errors into one-line messages."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FormatError(path, None, "no such file") from None
-    except IsADirectoryError:
-        raise FormatError(path, None, "expected a file, found a folder") from None
-    except UnicodeDecodeError as err:
-        raise FormatError(path, None, f"not UTF-8 text ({err.reason} at byte {err.start})") from None
-    try:
-        # NaN and Infinity are not JSON; refuse them here with the field
-        # named later by the checks.
-        return json.loads(text, parse_constant=lambda c: float(c))
-    except json.JSONDecodeError as err:
-        raise FormatError(path, None, f"invalid JSON at line {err.lineno}, column {err.colno}: {err.msg}") from None
+    """Parse a JSON file, turning syntax errors into one-line messages; size, nesting and
+    integers bounded (:mod:`.limits`)."""
+    from showrender.formats.limits import load_json_file
+
+    return load_json_file(path)
 
 
 def _kind(value: Any) -> str:

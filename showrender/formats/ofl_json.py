@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from showrender.errors import FormatError, NotMine
+from showrender.formats.limits import parse_json
 from showrender.formats.registry import Format, registry
 from showrender.model.fixture import (
     Capability,
@@ -651,7 +652,7 @@ def read(path: str | Path, **_: Any) -> FixtureProfile:
         raise FormatError(path, None, f"file is larger than {MAX_BYTES // (1024 * 1024)} MiB")
     raw = path.read_bytes()
     try:
-        data = json.loads(raw.decode("utf-8"))
+        data = parse_json(raw.decode("utf-8"), path)  # nesting and integer digits bounded
     except UnicodeDecodeError as err:
         raise FormatError(path, None, f"not UTF-8 text ({err.reason} at byte {err.start})") from None
     except json.JSONDecodeError as err:

@@ -8,14 +8,15 @@ show reader's. Errors name the file, the line and the field
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 from showrender.errors import FormatError
+from showrender.formats.limits import parse_json
 from showrender.formats.yaml_fields import load_yaml
 from showrender.model.patch import MOUNTINGS, Mounting, PatchedFixture
 
+MAX_UNIVERSE = 63999  # sACN's highest universe; Art-Net's 32,768 port addresses fit below it
 _FIELDS = {"fixture", "profile", "mode", "universe", "address", "light", "mounting", "output_cd", "dimmer_curve"}
 
 
@@ -56,9 +57,11 @@ def read_show_patch(path: str | Path) -> tuple[list[PatchedFixture], Path | None
             fail(f"{where}.fixture", f"expected a fixture id, found {fid!r}")
         if not isinstance(profile, str) or not profile:
             fail(f"{where}.profile", f"expected a built-in key or a file path, found {profile!r}")
-        for key in ("universe", "address"):
+        for key, hi in (("universe", MAX_UNIVERSE), ("address", 512)):
             if isinstance(e[key], bool) or not isinstance(e[key], int):
                 fail(f"{where}.{key}", f"expected an integer, found {e[key]!r}")
+            if not 1 <= e[key] <= hi:  # 10**23 would reach the DMX buffers as an IndexError
+                fail(f"{where}.{key}", f"expected 1..{hi} ({key}s are 1-based), found {e[key]}")
         mode = e.get("mode")
         if mode is not None and not isinstance(mode, (str, int)):
             fail(f"{where}.mode", f"expected a mode name, found {mode!r}")
@@ -107,7 +110,7 @@ def venue_light_positions(venue: Path) -> dict[str, tuple[float, float, float]]:
     if not path.is_file():
         raise FormatError(path, None, "no venue.json to check light ids against")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = parse_json(path.read_text(encoding="utf-8"), path)  # nesting and integer digits bounded
     except (ValueError, UnicodeDecodeError) as err:
         raise FormatError(path, None, f"invalid JSON: {err}") from None
     lights = data.get("lights") if isinstance(data, dict) else None

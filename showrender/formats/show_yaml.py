@@ -22,6 +22,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from showrender.errors import FormatError, NotMine
+from showrender.formats.limits import check_show_length
 from showrender.formats.registry import Format, registry
 from showrender.formats.yaml_fields import load_yaml as _load_yaml
 from showrender.model.look import Fog
@@ -258,6 +259,7 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
     for i, c in enumerate(doc.cues or []):
         cues.append(_cue(c, i, data["cues"][i], where, set(ids), marks, cues))
     _check_follow(cues, where)
+    check_show_length(cues, doc.fps, path, where("cues"))
     timeline = resolve(doc.timeline, "timeline", "timeline file") if doc.timeline else None
     media = []
     for fid, m in doc.media.items():
@@ -291,9 +293,9 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
 
 
 def _marks(venue: Path) -> dict[str, tuple[float, float, float]]:
-    import json
+    from showrender.formats.limits import load_json_file
 
-    doc = json.loads((venue / "venue.json").read_text(encoding="utf-8"))
+    doc = load_json_file(venue / "venue.json")
     out = {}
     for m in doc.get("marks", []) if isinstance(doc, dict) else []:
         if isinstance(m, dict) and isinstance(m.get("name"), str) and isinstance(m.get("position"), list):

@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import math
 import os
+from contextlib import contextmanager
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
 from showrender.errors import FormatError
+from showrender.formats import limits
 from showrender.formats.atomic import temp_path
 from showrender.formats.registry import Format, registry
 
@@ -131,16 +133,58 @@ class VideoWriter:
         self.tmp.unlink(missing_ok=True)
 
 
+@contextmanager
+def reading_movie(path: Path):
+    """Every way FFmpeg (through PyAV) fails on a broken or hostile movie, as one FormatError.
+
+    PyAV raises its FFmpeg errors (InvalidDataError, EOFError, MemoryError,
+    DecoderNotFoundError...), OSError, and UnicodeDecodeError for metadata
+    that is not UTF-8; its ``ValueError`` for a stream it cannot set up.
+    """
+    import av
+
+    try:
+        yield
+    except av.FFmpegError as err:
+        reason = getattr(err, "strerror", None) or str(err)
+        raise FormatError(path, None, f"cannot read movie: {reason}") from None
+    except UnicodeDecodeError:
+        raise FormatError(path, None, "cannot read movie: its metadata is not UTF-8 text") from None
+    except (OSError, ValueError) as err:
+        raise FormatError(path, None, f"cannot read movie: {getattr(err, 'strerror', None) or err}") from None
+
+
+def _video_stream(c, path: Path):
+    if not c.streams.video:
+        raise FormatError(path, None, "no video stream in the file")
+    return c.streams.video[0]
+
+
+def _rate(s) -> float | None:
+    """The stream's frame rate in frames/s, or None where the file gives none that is usable."""
+    for rate in (s.average_rate, s.guessed_rate, s.base_rate):
+        if rate is not None and rate > 0 and math.isfinite(float(rate)):
+            return float(rate)
+    return None
+
+
 def probe_video(path: str | Path) -> dict:
     """Frame count (decoded), rate, duration and stream tags of a video file (for tests and checks)."""
     import av
 
-    with av.open(str(path)) as c:
-        s = c.streams.video[0]
-        frames = sum(1 for _ in c.decode(s))
+    path = Path(path)
+    with reading_movie(path), av.open(str(path)) as c:
+        s = _video_stream(c, path)
+        frames = 0
+        for _ in c.decode(s):
+            frames += 1
+            limits.check("max_media_frames", frames, path, None, f"a movie of more than {frames - 1} frames")
+        rate = _rate(s)
+        if rate is None:
+            raise FormatError(path, None, "the video stream gives no frame rate")
         ctx = s.codec_context
-        return {"frames": frames, "fps": float(s.average_rate), "codec": s.codec_context.name,
-                "duration_s": float(s.duration * s.time_base) if s.duration else frames / float(s.average_rate),
+        duration = float(s.duration * s.time_base) if s.duration and s.time_base else frames / rate
+        return {"frames": frames, "fps": rate, "codec": ctx.name, "duration_s": duration,
                 "pix_fmt": ctx.pix_fmt, "width": ctx.width, "height": ctx.height,
                 "color_primaries": ctx.color_primaries, "color_trc": ctx.color_trc, "colorspace": ctx.colorspace}
 
@@ -170,16 +214,24 @@ class MediaGobo:
             with av.open(str(self.path)) as c:
                 if c.streams.video:
                     s = c.streams.video[0]
-                    self.rate = float(s.average_rate or s.guessed_rate or 25)
-                    self.count = s.frames or sum(1 for _ in c.decode(s))
+                    self.rate = _rate(s) or 25.0
+                    self.count = s.frames or self._count_frames(c, s)
+                    limits.check("max_media_frames", self.count, self.path, None, f"a movie of {self.count} frames")
                     self.is_movie = self.count > 1
-        except av.FFmpegError:
-            self.count = 1
+        except (av.FFmpegError, OSError, UnicodeDecodeError, ValueError):
+            self.count = 1  # not a movie FFmpeg reads: a still, read by OpenImageIO (or refused there)
         if not self.is_movie:
             self.count, self.rate = 1, 1.0
         self._container = None
         self._decoded = -1
         self._last: np.ndarray | None = None
+
+    def _count_frames(self, c, s) -> int:
+        count = 0
+        for _ in c.decode(s):
+            count += 1
+            limits.check("max_media_frames", count, self.path, None, f"a movie of more than {count - 1} frames")
+        return count
 
     def frame_index(self, t: float) -> int:
         if not self.is_movie:
@@ -223,18 +275,22 @@ class MediaGobo:
     def _decode(self, i: int) -> np.ndarray:
         import av
 
-        if self._container is None or i < self._decoded:
-            if self._container is not None:
-                self._container.close()
-            self._container = av.open(str(self.path))
-            self._frames = self._container.decode(self._container.streams.video[0])
-            self._decoded = -1
-        while self._decoded < i:
-            try:
-                self._last = next(self._frames).to_ndarray(format="rgb24")
-            except StopIteration:
-                break
-            self._decoded += 1
+        with reading_movie(self.path):
+            if self._container is None or i < self._decoded:
+                if self._container is not None:
+                    self._container.close()
+                self._container = av.open(str(self.path))
+                self._frames = self._container.decode(_video_stream(self._container, self.path))
+                self._decoded = -1
+            while self._decoded < i:
+                try:
+                    frame = next(self._frames)
+                except StopIteration:
+                    break
+                limits.check("max_image_pixels", frame.width * frame.height, self.path, None,
+                             f"a {frame.width} x {frame.height} movie frame")
+                self._last = frame.to_ndarray(format="rgb24")
+                self._decoded += 1
         if self._last is None:
             raise FormatError(self.path, None, "no video frame could be decoded")
         return self._last

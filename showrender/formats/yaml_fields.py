@@ -14,6 +14,7 @@ import yaml
 
 from showrender.errors import FormatError
 from showrender.formats.fields import Fields
+from showrender.formats.limits import parse_yaml
 
 MAX_BYTES = 8 * 1024 * 1024
 
@@ -46,13 +47,7 @@ def load_yaml(path: Path, what: str) -> tuple[Any, dict[str, int]]:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as err:
         raise FormatError(path, None, f"not UTF-8 text ({err.reason} at byte {err.start})") from None
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark else None
-        raise FormatError(path, where, f"invalid YAML: {getattr(err, 'problem', None) or err}") from None
+    data, node = parse_yaml(text, path, nodes=True)  # depth, aliases and integers bounded
     lines: dict[str, int] = {}
     if node is not None:
         _lines(node, lines, "", path)

@@ -54,7 +54,7 @@ def test_exr_holds_the_rendered_values(floor_venue, look_file, tmp_path):
     [
         (["--device", "cuda:7"], "device 'cuda:7' asked for"),
         (["--device", "tpu"], "unknown device 'tpu'"),
-        (["--fog-steps", "1000"], "fog steps must be in 0..256, found 1000"),
+        (["--fog-steps", "1000"], "'--fog-steps': 1000 is not in the range 0<=x<=256"),
         (["--exposure-ev", "bright", "--png", "p.png"], "--exposure-ev: expected a number or 'auto'"),
     ],
 )
