@@ -19,8 +19,26 @@ def _registry():
     return registry("timeline")
 
 
+def _check_readable(path: Path) -> None:
+    """One clear line for a path that is no recording at all, before any reader runs."""
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise ShowrenderError(f"{path}: no such timeline file") from None
+    except (OSError, ValueError) as err:  # a NUL in the path is a ValueError
+        raise ShowrenderError(f"{path}: cannot read: {getattr(err, 'strerror', None) or err}") from None
+    if path.is_dir():
+        raise ShowrenderError(f"{path}: is a folder, expected a timeline file")
+    if size == 0:
+        raise ShowrenderError(f"{path}: file is empty (0 bytes), expected a timeline (.showrec, pcap, OLA show, CSV)")
+
+
 def _read(path: Path):
-    return _registry().read(path)
+    _check_readable(path)
+    try:
+        return _registry().read(path)
+    except OSError as err:
+        raise ShowrenderError(f"{path}: cannot read: {err.strerror or err}") from None
 
 
 def _writer_for(out: Path, fmt: str | None):
@@ -58,7 +76,7 @@ def import_cmd(src: Path, out: Path) -> None:
 
     tl = _read(src)
     _echo_warnings(tl.warnings, src)
-    write_showrec(tl, out)
+    write_showrec(tl, out)  # atomic: a killed import leaves no partial recording
     click.echo(f"{src}: {len(tl.frames)} frames, {len(tl.universes())} universes "
                f"({tl.meta.get('format', '?')}) -> {out} ({out.stat().st_size} bytes)")
 
@@ -81,15 +99,32 @@ def export_cmd(src: Path, out: Path, fmt: str | None) -> None:
 @click.argument("src", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="print JSON instead of text")
 def info_cmd(src: Path, as_json: bool) -> None:
-    """Duration, universes, frames, rates, gaps over 1 s, counts, changing channels."""
+    """Duration, universes, frames, rates, gaps over 1 s, counts, changing channels.
+
+    Times are seconds since the recording's first frame, as in `timeline plot`
+    and a render; the first frame's offset from the start of the recording is
+    printed. A .showrec is streamed block by block (memory does not grow with
+    its length) and a file the recorder did not close is said so.
+    """
     from showrender.model.timeline import summarize
 
-    tl = _read(src)
-    info = {"file": str(src), "format": tl.meta.get("format", "showrec"), **summarize(tl), "warnings": tl.warnings}
+    _check_readable(src)
+    reader = _open_showrec(src)
+    if reader is not None:
+        with reader:
+            summary = reader.summary()
+            warnings, fmt = reader.warnings, "showrec"
+    else:
+        tl = _read(src)
+        summary, warnings, fmt = summarize(tl), tl.warnings, tl.meta.get("format", "showrec")
+    info = {"file": str(src), "format": fmt, **summary, "warnings": warnings}
     if as_json:
         click.echo(json.dumps(info, indent=2))
         return
-    click.echo(f"{src}: {info['format']}, {info['duration_s']:.3f} s, {info['frames']} frames")
+    state = "" if info.get("closed_cleanly", True) else ", NOT CLOSED CLEANLY"
+    click.echo(f"{src}: {info['format']}, {info['duration_s']:.3f} s, {info['frames']} frames{state}")
+    click.echo(f"  times in seconds from the first frame, which came "
+               f"{info['first_frame_after_start_s']:.3f} s after the recording started")
     for u in info["universes"]:
         ch = u["changing_channels"]
         click.echo(f"  universe {u['universe']}: {u['frames']} frames, {u['first_s']:.3f}-{u['last_s']:.3f} s, "
@@ -101,7 +136,20 @@ def info_cmd(src: Path, as_json: bool) -> None:
         click.echo(f"  gap {g['start_s']:.3f}-{g['end_s']:.3f} s ({g['end_s'] - g['start_s']:.3f} s, {who}, {g['reason']})")
     if info["counts"]:
         click.echo("  counts: " + ", ".join(f"{k} {v}" for k, v in info["counts"].items()))
-    _echo_warnings(tl.warnings, src)
+    _echo_warnings(warnings, src)
+
+
+def _open_showrec(path: Path):
+    """A streaming reader when ``path`` is a .showrec by content, else None."""
+    from showrender.errors import NotMine
+    from showrender.formats.showrec import ShowrecReader
+
+    try:
+        return ShowrecReader(path)
+    except NotMine:
+        return None
+    except OSError as err:
+        raise ShowrenderError(f"{path}: cannot read: {err.strerror or err}") from None
 
 
 def _ranges(channels: list[int]) -> str:

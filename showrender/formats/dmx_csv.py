@@ -22,9 +22,25 @@ from showrender.formats.registry import Format, registry
 from showrender.model.timeline import MAX_SLOTS, Frame, Timeline, sorted_frames
 
 _TIME_NAMES = {"time_s", "time", "t", "seconds", "time (s)"}
-# str.isdigit also takes '²' and other digits that int() refuses
-_UINT = re.compile(r"[0-9]+")
-_TIME = re.compile(r"\s*(\d+)(?:\.(\d{0,6})(\d*))?\s*", re.ASCII)
+# str.isdigit also takes '²' and other digits that int() refuses; every
+# number is bounded in digits before int() sees it (int() refuses more
+# than 4,300 digits, and the .showrec stores 32-bit universes, 64-bit times)
+_LEVEL = re.compile(r"[0-9]{1,3}")
+_UNIVERSE = re.compile(r"\s*0*([0-9]{1,10})\s*")
+_UNIVERSE_MAX = 2**32 - 1
+_TIME = re.compile(r"\s*0*(\d{1,13})(?:\.(\d{0,6})(\d*))?\s*", re.ASCII)
+_MAX_TIME_US = 2**63 - 1
+
+
+def _parse_universe(cell: str) -> int | None:
+    m = _UNIVERSE.fullmatch(cell)
+    if m is None or int(m.group(1)) > _UNIVERSE_MAX:
+        return None
+    return int(m.group(1))
+
+
+def _show(cell: str, limit: int = 40) -> str:
+    return repr(cell if len(cell) <= limit else cell[:limit] + "...")
 
 
 def _parse_time_us(cell: str) -> int | None:
@@ -35,7 +51,7 @@ def _parse_time_us(cell: str) -> int | None:
     us = int(whole) * 1_000_000 + int(frac.ljust(6, "0") or 0)
     if extra and extra[0] >= "5":  # round half up to the microsecond
         us += 1
-    return us
+    return us if us <= _MAX_TIME_US else None
 
 
 def _format_time(t_us: int) -> str:
@@ -43,8 +59,8 @@ def _format_time(t_us: int) -> str:
 
 
 def parse_dmx_csv(text: str, path: str | Path | None = None) -> Timeline:
-    if "\0" in text[:4096]:
-        raise NotMine()
+    if "\0" in text[:4096] or not text.strip():
+        raise NotMine()  # an empty file is nobody's recording, not a CSV of 0 frames
     rows = csv.reader(io.StringIO(text))
     tl = Timeline(meta={"format": "dmx-csv"})
     first = True
@@ -57,7 +73,7 @@ def parse_dmx_csv(text: str, path: str | Path | None = None) -> Timeline:
                     raise FormatError(path, f"line {lineno}, column 2", f"expected header 'universe', found {row[1:2]}")
                 continue
             # no header: a DMX CSV starts with a time and a universe
-            if len(row) < 2 or _parse_time_us(row[0]) is None or not _UINT.fullmatch(row[1].strip()):
+            if len(row) < 2 or _parse_time_us(row[0]) is None or _parse_universe(row[1]) is None:
                 raise NotMine()
         if not any(c.strip() for c in row):
             continue
@@ -65,27 +81,31 @@ def parse_dmx_csv(text: str, path: str | Path | None = None) -> Timeline:
             row.pop()
         t = _parse_time_us(row[0])
         if t is None:
-            raise FormatError(path, f"line {lineno}, column 1 (time_s)", f"expected seconds >= 0 such as 1.250000, found {row[0]!r}")
-        if len(row) < 2 or not _UINT.fullmatch(row[1].strip()):
-            found = row[1] if len(row) > 1 else "nothing"
-            raise FormatError(path, f"line {lineno}, column 2 (universe)", f"expected a universe number, found {found!r}")
+            raise FormatError(path, f"line {lineno}, column 1 (time_s)",
+                              f"expected seconds 0..9223372036854 such as 1.250000, found {_show(row[0])}")
+        universe = _parse_universe(row[1]) if len(row) > 1 else None
+        if universe is None:
+            found = _show(row[1]) if len(row) > 1 else "nothing"
+            raise FormatError(path, f"line {lineno}, column 2 (universe)",
+                              f"expected a universe number 0..{_UNIVERSE_MAX}, found {found}")
         values = row[2:]
         if len(values) > MAX_SLOTS:
             raise FormatError(path, f"line {lineno}", f"expected at most {MAX_SLOTS} channels, found {len(values)}")
         try:
-            slots = bytes(map(int, values)) if all(map(_UINT.fullmatch, values)) else None
+            slots = bytes(map(int, values)) if all(map(_LEVEL.fullmatch, values)) else None
         except ValueError:  # over 255: the loop below names the cell
             slots = None
         if slots is not None:
-            tl.frames.append(Frame(t, int(row[1].strip()), slots, source="csv"))
+            tl.frames.append(Frame(t, universe, slots, source="csv"))
             continue
         slots = bytearray(len(values))
         for i, cell in enumerate(values):
             c = cell.strip()
-            if not _UINT.fullmatch(c) or int(c) > 255:
-                raise FormatError(path, f"line {lineno}, column {i + 3} (channel {i + 1})", f"expected a level 0..255, found {cell!r}")
+            if not _LEVEL.fullmatch(c) or int(c) > 255:
+                raise FormatError(path, f"line {lineno}, column {i + 3} (channel {i + 1})",
+                                  f"expected a level 0..255, found {_show(cell)}")
             slots[i] = int(c)
-        tl.frames.append(Frame(t, int(row[1].strip()), bytes(slots), source="csv"))
+        tl.frames.append(Frame(t, universe, bytes(slots), source="csv"))
     tl.frames = sorted_frames(tl.frames)
     return tl
 
@@ -105,7 +125,8 @@ def read_dmx_csv(path: str | Path, **_: object) -> Timeline:
 
 def format_dmx_csv(timeline: Timeline) -> tuple[str, list[str]]:
     """CSV text and per-item warnings (START codes other than 0 are left
-    out; sources, priorities and gaps have no column)."""
+    out; sources, priorities and gaps have no column). Times are seconds
+    from the first frame written, the convention of every showrender output."""
     warnings: list[str] = []
     frames = []
     for f in sorted_frames(timeline.frames):
@@ -116,8 +137,10 @@ def format_dmx_csv(timeline: Timeline) -> tuple[str, list[str]]:
     width = max((len(f.slots) for f in frames), default=0)
     out = io.StringIO()
     out.write(",".join(["time_s", "universe", *map(str, range(1, width + 1))]) + "\n")
+    # seconds from the first frame, as timeline info, plot and a render count
+    t0 = min((f.t_us for f in frames), default=0)
     for f in frames:
-        out.write(f"{_format_time(f.t_us)},{f.universe}")
+        out.write(f"{_format_time(f.t_us - t0)},{f.universe}")
         if f.slots:
             out.write("," + ",".join(map(str, f.slots)))
         out.write("\n")

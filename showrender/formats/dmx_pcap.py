@@ -18,6 +18,7 @@ them), as the live recorder does.
 
 from __future__ import annotations
 
+import os
 import socket
 import struct
 from dataclasses import replace
@@ -27,6 +28,7 @@ import dpkt
 
 from showrender.errors import FormatError, NotMine
 from showrender.formats.registry import Format, registry
+from showrender.formats.timeline_limits import over_limit, timeline_limit
 from showrender.model.timeline import Count, Frame, Timeline
 from showrender.protocols import artnet, sacn
 from showrender.protocols.sequence import ArtSyncGate, SequenceTracker
@@ -40,6 +42,42 @@ LINK_NAMES = {DLT_NULL: "BSD null", DLT_EN10MB: "Ethernet", DLT_RAW: "raw IP", 1
               DLT_LINUX_SLL2: "Linux SLL2"}
 _BSD_INET6 = {24, 28, 30}  # AF_INET6 on NetBSD/OpenBSD, FreeBSD, macOS
 MAX_WARNINGS = 200
+
+
+class _BadLength(Exception):
+    """A length read from the capture that the file cannot hold; ``args``:
+    (offset, asked, bytes left, over the limit)."""
+
+
+class _BoundedFile:
+    """The capture file as dpkt sees it: every ``read(n)`` is checked
+    against the bytes left and ``max_capture_record_bytes`` before it
+    happens. dpkt reads a record's ``caplen`` or a block's length straight
+    from the file and asks for that many bytes: a damaged length of 4 GB
+    would allocate 4 GB (and swallow the rest of the capture in one short
+    read); a negative one would read the whole file."""
+
+    def __init__(self, f, size: int):
+        self._f = f
+        self._size = size
+        self._limit = timeline_limit("max_capture_record_bytes")
+        self.name = getattr(f, "name", "<capture>")
+
+    def read(self, n: int = -1) -> bytes:
+        pos = self._f.tell()
+        left = self._size - pos
+        if left == 0 and n is not None and n >= 0:
+            return b""  # the end of the capture, where dpkt stops
+        if n is None or n < 0 or n > left or n > self._limit:
+            # past the end wins: a capture cut short, not a record too long
+            raise _BadLength(pos, n, left, n is not None and left >= n > self._limit)
+        return self._f.read(n)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def fileno(self) -> int:
+        return self._f.fileno()
 
 
 class _Skip(Exception):
@@ -148,7 +186,7 @@ class _Importer:
             return
         except (dpkt.UnpackError, dpkt.NeedData, ValueError, struct.error, OSError) as err:
             self.count(t, "malformed")
-            self.warn(f"{where}: undecodable packet ({err or type(err).__name__}), skipped")
+            self.warn(f"{where}: undecodable packet ({_one_line(err)}), skipped")
             return
         if artnet.is_artnet(payload):
             self.artnet(t, where, src, payload)
@@ -196,7 +234,7 @@ class _Importer:
         if isinstance(pkt, sacn.SacnExtended):
             self.count(t, f"sacn {pkt.name}")
             return
-        source = f"sacn:{pkt.cid.hex()}"
+        source = sacn.source_id(pkt)
         verdict = self.sacn_seq.check((pkt.universe, source), pkt.sequence)
         if verdict.out_of_order:
             self.count(t, "out_of_order", pkt.universe)
@@ -237,15 +275,18 @@ class _Importer:
 
 def read_dmx_pcap(path: str | Path, **_: object) -> Timeline:
     path = Path(path)
-    with open(path, "rb") as f:
-        magic = f.read(4)
+    with open(path, "rb") as raw:
+        magic = raw.read(4)
         if magic not in PCAP_MAGICS and magic != PCAPNG_MAGIC:
             raise NotMine()
-        f.seek(0)
+        raw.seek(0)
+        f = _BoundedFile(raw, os.fstat(raw.fileno()).st_size)
         try:
             reader = dpkt.pcapng.Reader(f) if magic == PCAPNG_MAGIC else dpkt.pcap.Reader(f)
+        except _BadLength as bad:
+            raise FormatError(path, "header", _bad_length(bad, "the capture's header")) from None
         except (ValueError, dpkt.UnpackError, dpkt.NeedData, struct.error) as err:
-            raise FormatError(path, "header", f"not a readable capture ({err or type(err).__name__})") from None
+            raise FormatError(path, "header", f"not a readable capture ({_one_line(err)})") from None
         linktype = reader.datalink()
         imp = _Importer(path)
         imp.tl.meta["format"] = "pcapng" if magic == PCAPNG_MAGIC else "pcap"
@@ -257,9 +298,34 @@ def read_dmx_pcap(path: str | Path, **_: object) -> Timeline:
                 imp.packet(n, ts, linktype, buf)
         except FormatError as err:
             raise FormatError(path, err.field, err.detail) from None
+        except _BadLength as bad:
+            what = f"the record after packet {n}" if n else "the first record"
+            offset, _, left, over = bad.args
+            # A length past the end with packets read is a capture cut short
+            # (killed tcpdump, full disk): keep what came before, say so.
+            # Anything else is damage: never a silent "0 frames".
+            if over or n == 0:
+                raise FormatError(path, f"offset {offset}", _bad_length(bad, what)) from None
+            imp.warn(f"capture ends inside {what}: {_bad_length(bad, 'it')}; read up to there")
         except (ValueError, dpkt.UnpackError, dpkt.NeedData, struct.error) as err:
-            imp.warn(f"capture ends in a damaged or truncated record after packet {n} ({err or type(err).__name__}); read up to there")
+            if n == 0:
+                raise FormatError(path, "packet 1", f"damaged record ({_one_line(err)}), no packet read") from None
+            imp.warn(f"capture ends in a damaged or truncated record after packet {n} ({_one_line(err)}); read up to there")
     return imp.finish(n)
+
+
+def _bad_length(bad: _BadLength, what: str) -> str:
+    offset, asked, left, over = bad.args
+    if over:
+        return f"{what} at offset {offset}: " + over_limit("max_capture_record_bytes", asked)
+    if asked is None or asked < 0:
+        return f"{what} at offset {offset}: its length field is negative or too small"
+    return f"{what} at offset {offset} claims {asked:,} bytes, but only {left:,} are left in the file"
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    return text[:200]
 
 
 FORMAT = registry("timeline").register(Format(

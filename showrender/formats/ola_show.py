@@ -29,6 +29,7 @@ _UINT32_MAX = 2**32 - 1
 # what C atoi reads: isspace, a sign, digits
 _ATOI = re.compile(r"[ \t\n\v\f\r]*([+-]?)(\d*)")
 _INT64_MAX = 2**63 - 1
+_MAX_SHOW_MS = _INT64_MAX // 1000
 _PLAIN = re.compile(r"\d{1,3}(?:,\d{1,3}){0,511}")
 
 
@@ -38,7 +39,10 @@ def _strict_uint32(token: str) -> int | None:
     m = re.fullmatch(r"[ \t\n\v\f\r]*([+-]?)(\d+)", token)
     if m is None:
         return None
-    v = int(m.group(2))
+    digits = m.group(2).lstrip("0") or "0"
+    if len(digits) > 10:  # over 2^32 whatever the digits; int() refuses more than 4,300
+        return None
+    v = int(digits)
     if m.group(1) == "-" and v != 0:
         return None
     return v if v <= _UINT32_MAX else None
@@ -50,7 +54,10 @@ def _atoi_byte(token: str) -> int:
     digits = m.group(2)
     if not digits:
         return 0
-    v = min(int(digits), _INT64_MAX + (m.group(1) == "-"))
+    digits = digits.lstrip("0") or "0"
+    # strtol saturates: past 19 digits the value is the clamp, and int()
+    # would refuse a string of more than 4,300 digits anyway
+    v = _INT64_MAX + (m.group(1) == "-") if len(digits) > 19 else min(int(digits), _INT64_MAX + (m.group(1) == "-"))
     if m.group(1) == "-":
         v = -v
     return v & 0xFF
@@ -83,6 +90,9 @@ def parse_ola_show(text: str, path: str | Path | None = None) -> Timeline:
             if delay is None:
                 raise FormatError(path, f"line {lineno}", f"expected a delay in ms (0..{_UINT32_MAX}), found {_show(line)}")
             t_ms += delay
+            if t_ms > _MAX_SHOW_MS:
+                raise FormatError(path, f"line {lineno}", f"the delays add up to {t_ms} ms, past the "
+                                  f"{_MAX_SHOW_MS} ms a recording's 64-bit microsecond times hold")
         expect_frame = not expect_frame
     if expect_frame and tl.frames:
         # the show ended on a delay line: OLA waits it out before looping

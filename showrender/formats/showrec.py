@@ -13,6 +13,7 @@ All integers are little-endian. ``uv`` is an unsigned LEB128 varint,
 
 from __future__ import annotations
 
+import heapq
 import json
 import os
 import re
@@ -24,7 +25,9 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from showrender.errors import FormatError, NotMine
+from showrender.formats.atomic import remove_quietly, temp_path
 from showrender.formats.registry import Format, registry
+from showrender.formats.timeline_limits import over_limit, timeline_limit
 from showrender.model.timeline import (
     MAX_SLOTS,
     SACN_SOURCE_TIMEOUT_US,
@@ -33,7 +36,9 @@ from showrender.model.timeline import (
     Frame,
     Gap,
     Timeline,
+    TimelineSummary,
     merge_state,
+    sacn_source_names,
 )
 
 MAGIC = b"SHOWREC\0"
@@ -58,7 +63,8 @@ HAS_PRIORITY, HAS_SEQUENCE = 0x01, 0x02
 # a new run costs two varints.
 _JOIN_BELOW = 3
 _CHANGED = re.compile(rb"[^\x00]+")
-_MAX_BLOCK_PAYLOAD = 64 << 20
+_UINT32_MAX = 2**32 - 1
+_INT64 = (-(2**63), 2**63 - 1)
 
 
 # --- varints ---------------------------------------------------------------
@@ -124,9 +130,10 @@ class ShowrecWriter:
 
     Records are buffered and written as one block when the buffer holds
     ``block_span_us`` of show time or ``block_bytes`` of records, or when
-    ``flush_interval_s`` of wall-clock time has passed since the last
-    flush (checked on every add and on :meth:`tick`, which a live recorder
-    calls while idle). With ``fsync`` each block also reaches the disk,
+    its oldest record has waited ``flush_interval_s`` of wall-clock time
+    (checked on every add and on :meth:`tick`, which a live recorder calls
+    while idle; :meth:`flush_due` says when that will be). The age of the
+    oldest record, not the time since the last flush, is what a kill loses. With ``fsync`` each block also reaches the disk,
     for power cuts; without it a killed process still loses nothing that
     was flushed. :meth:`close` writes the index.
     """
@@ -141,6 +148,7 @@ class ShowrecWriter:
         block_bytes: int = 256 * 1024,
         fsync: bool = False,
         clock=time.monotonic,
+        exclusive: bool = False,
     ):
         self.path = Path(path)
         self.flush_interval_s = flush_interval_s
@@ -148,13 +156,17 @@ class ShowrecWriter:
         self.block_bytes = block_bytes
         self.fsync = fsync
         self._clock = clock
-        self._file = open(self.path, "wb")
+        # exclusive: refuse to replace a file already there (a recording)
+        self._file = open(self.path, "xb" if exclusive else "wb")
         meta_bytes = json.dumps(meta or {}, sort_keys=True).encode()
         head = FILE_HEAD.pack(MAGIC, *VERSION, COMPRESSION_ZLIB, start_unix_us, len(meta_bytes)) + meta_bytes
-        self._file.write(head + CRC.pack(zlib.crc32(head)))
-        self._sync()
+        try:
+            self._file.write(head + CRC.pack(zlib.crc32(head)))
+            self._sync()
+        except BaseException:
+            self._file.close()
+            raise
         self._index: list[tuple[int, int, int, int, tuple[int, ...]]] = []
-        self._last_flush = clock()
         self._new_block()
         self.closed = False
 
@@ -168,12 +180,17 @@ class ShowrecWriter:
         self._streams: dict[tuple[int, int, str], int] = {}
         self._prev_slots: dict[int, bytes] = {}
         self._universes: set[int] = set()
+        self._oldest: float | None = None  # wall clock of the first buffered record
 
     @property
     def bytes_written(self) -> int:
         return self._file.tell()
 
     def _stamp(self, t_us: int) -> int:
+        if not _INT64[0] <= t_us <= _INT64[1]:
+            raise ValueError(f"time {t_us} us does not fit the format's 64 bits")
+        if self._oldest is None:
+            self._oldest = self._clock()
         if self._first_t is None:
             # the first record of a block carries its absolute time
             self._first_t = self._last_t = t_us
@@ -188,6 +205,8 @@ class ShowrecWriter:
     def add_frame(self, f: Frame) -> None:
         if len(f.slots) > MAX_SLOTS:
             raise ValueError(f"frame has {len(f.slots)} slots, at most {MAX_SLOTS}")
+        if not 0 <= f.universe <= _UINT32_MAX:
+            raise ValueError(f"universe {f.universe} does not fit the format's 32 bits")
         raw = self._raw
         key = (f.universe, f.start_code, f.source)
         sid = self._streams.get(key)
@@ -271,14 +290,19 @@ class ShowrecWriter:
         else:
             self.tick()
 
+    def flush_due(self) -> float | None:
+        """Seconds until the buffered records must be flushed (0 if now), None if nothing waits."""
+        if self.flush_interval_s is None or self._oldest is None:
+            return None
+        return max(0.0, self._oldest + self.flush_interval_s - self._clock())
+
     def tick(self) -> None:
-        """Flush if ``flush_interval_s`` of wall-clock time has passed."""
-        if self.flush_interval_s is not None and self._clock() - self._last_flush >= self.flush_interval_s:
+        """Flush if the oldest buffered record has waited ``flush_interval_s``."""
+        if self.flush_due() == 0.0:
             self.flush()
 
     def flush(self) -> None:
         """Write the buffered records as one block (nothing if empty)."""
-        self._last_flush = self._clock()
         if not self._records:
             return
         stored = zlib.compress(bytes(self._raw), 6)
@@ -300,8 +324,21 @@ class ShowrecWriter:
             os.fsync(self._file.fileno())
 
     def close(self) -> None:
+        """Flush, write the index and close; on a write error (a full disk)
+        the file is closed all the same, holding every block written before,
+        and the error is raised."""
         if self.closed:
             return
+        try:
+            self._write_index()
+        finally:
+            self.closed = True
+            try:
+                self._file.close()
+            except OSError:
+                pass  # the error that matters was raised by the write
+
+    def _write_index(self) -> None:
         self.flush()
         payload = bytearray()
         for offset, first, last, records, universes in self._index:
@@ -312,8 +349,6 @@ class ShowrecWriter:
         off = struct.pack("<Q", offset)
         self._file.write(TRAILER.pack(offset, zlib.crc32(off), TRAILER_MAGIC))
         self._sync()
-        self._file.close()
-        self.closed = True
 
     def __enter__(self) -> "ShowrecWriter":
         return self
@@ -351,13 +386,25 @@ class ShowrecReader:
         self._file = open(self.path, "rb")
         try:
             self._read_header()
-            self.blocks = self._read_index() or self._scan_blocks()
+            indexed = self._read_index()
+            #: False for a file the recorder never closed (killed, power cut, still recording)
+            self.closed_cleanly = indexed is not None
+            self.blocks = indexed if indexed is not None else self._scan_blocks()
+            if not self.closed_cleanly:
+                self.warnings.append(self._not_closed_note())
         except BaseException:
             self._file.close()
             raise
 
     def close(self) -> None:
         self._file.close()
+
+    def _not_closed_note(self) -> str:
+        records = sum(b.records for b in self.blocks)
+        span = (max(b.last_us for b in self.blocks) - min(b.first_us for b in self.blocks)) / 1e6 if self.blocks else 0.0
+        return (f"{self.path}: not closed cleanly (no index: the recorder was killed, lost power or is still "
+                f"recording); it holds {len(self.blocks)} complete blocks, {records} records, {span:.3f} s, "
+                f"read from the block headers")
 
     def __enter__(self) -> "ShowrecReader":
         return self
@@ -376,10 +423,16 @@ class ShowrecReader:
         if len(head) < FILE_HEAD.size:
             raise self._error("header", "file ends inside the header")
         _, major, minor, compression, start, meta_len = FILE_HEAD.unpack(head)
+        self._size = os.fstat(f.fileno()).st_size
         if major != VERSION[0]:
             raise self._error("header.version", f"version {major}.{minor}; this showrender reads {VERSION[0]}.x")
         if compression != COMPRESSION_ZLIB:
             raise self._error("header.compression", f"expected 1 (zlib), found {compression}")
+        if meta_len > self._size - FILE_HEAD.size - CRC.size:
+            raise self._error("header.meta", f"metadata of {meta_len:,} bytes runs past the end of the "
+                              f"{self._size:,}-byte file")
+        if meta_len > timeline_limit("max_showrec_meta_bytes"):
+            raise self._error("header.meta", over_limit("max_showrec_meta_bytes", meta_len))
         meta_bytes = f.read(meta_len)
         crc = f.read(4)
         if len(meta_bytes) < meta_len or len(crc) < 4:
@@ -398,9 +451,12 @@ class ShowrecReader:
         if start:
             self.meta["start_unix_us"] = str(start)
         self._data_start = f.tell()
-        self._size = os.fstat(f.fileno()).st_size
 
     def _read_index(self) -> list[BlockInfo] | None:
+        """The blocks listed by the index of a cleanly closed file; None
+        (block headers are read instead) when there is none or it does not
+        check out. Every length and offset in it is checked against the
+        file's size before it is used."""
         f = self._file
         if self._size - self._data_start < TRAILER.size + INDEX_HEAD.size:
             return None
@@ -408,24 +464,37 @@ class ShowrecReader:
         offset, crc, magic = TRAILER.unpack(f.read(TRAILER.size))
         if magic != TRAILER_MAGIC or crc != zlib.crc32(struct.pack("<Q", offset)):
             return None
-        if not self._data_start <= offset <= self._size - TRAILER.size - INDEX_HEAD.size:
+        index_end = self._size - TRAILER.size
+        if not self._data_start <= offset <= index_end - INDEX_HEAD.size:
             return None
         f.seek(offset)
         magic, count, length, crc = INDEX_HEAD.unpack(f.read(INDEX_HEAD.size))
+        damaged = f"{self.path}: index: damaged, block headers read instead"
+        if magic != INDEX_MAGIC or length != index_end - offset - INDEX_HEAD.size:
+            self.warnings.append(damaged)
+            return None
         payload = f.read(length)
-        if magic != INDEX_MAGIC or len(payload) != length or zlib.crc32(payload) != crc:
-            self.warnings.append(f"{self.path}: index: damaged, block headers read instead")
+        if zlib.crc32(payload) != crc:
+            self.warnings.append(damaged)
             return None
         blocks, pos = [], 0
+        prev_end = self._data_start
         try:
             for _ in range(count):
                 off, first, last, records, nu = INDEX_ENTRY.unpack_from(payload, pos)
                 pos += INDEX_ENTRY.size
                 universes = struct.unpack_from(f"<{nu}I", payload, pos)
                 pos += 4 * nu
+                # blocks lie in file order between the header and the index
+                head_end = off + BLOCK_HEAD.size + 4 * nu + 4
+                if off < prev_end or head_end > offset or first > last:
+                    raise ValueError(f"entry for offset {off} outside the blocks")
+                prev_end = head_end
                 blocks.append(BlockInfo(off, first, last, records, universes))
-        except struct.error:
-            self.warnings.append(f"{self.path}: index: damaged, block headers read instead")
+            if pos != length:
+                raise ValueError("entries do not fill the index")
+        except (struct.error, ValueError):
+            self.warnings.append(damaged)
             return None
         return blocks
 
@@ -489,22 +558,43 @@ class ShowrecReader:
         return None
 
     def read_block(self, info: BlockInfo) -> tuple[list[Frame], list[Gap], list[Count]]:
-        """Decode one block; a damaged one gives a warning and nothing."""
+        """Decode one block; a damaged one gives a warning and nothing.
+
+        The header is checked (magic, CRC) and its stored length against
+        the file's size before the payload is read, and the payload is
+        inflated to at most its declared raw length, itself under
+        ``max_showrec_block_bytes``: a block cannot make the reader allocate
+        more than the limit, whatever its bytes say.
+        """
         self.decoded_blocks += 1
         f = self._file
         f.seek(info.offset)
         head = f.read(BLOCK_HEAD.size)
+        where = f"block at offset {info.offset}"
+        if len(head) < BLOCK_HEAD.size or head[:4] != BLOCK_MAGIC:
+            self.warnings.append(f"{self.path}: {where}: no block header there, block skipped")
+            return [], [], []
         (_, number, _, _, records, stored, raw_len, crc, nu, _) = BLOCK_HEAD.unpack(head)
-        f.seek(4 * nu + 4, os.SEEK_CUR)
-        payload = f.read(stored)
+        rest = f.read(4 * nu + 4)
         where = f"block {number} at offset {info.offset}"
-        if zlib.crc32(payload) != crc or raw_len > _MAX_BLOCK_PAYLOAD:
+        if len(rest) < 4 * nu + 4 or CRC.unpack(rest[-4:])[0] != zlib.crc32(head + rest[:-4]):
+            self.warnings.append(f"{self.path}: {where}: header checksum does not match, block skipped")
+            return [], [], []
+        if stored > self._size - f.tell():
+            self.warnings.append(f"{self.path}: {where}: payload of {stored:,} bytes runs past the end "
+                                 f"of the file, block skipped")
+            return [], [], []
+        if raw_len > timeline_limit("max_showrec_block_bytes"):
+            raise self._error(where, over_limit("max_showrec_block_bytes", raw_len))
+        payload = f.read(stored)
+        if zlib.crc32(payload) != crc:
             self.warnings.append(f"{self.path}: {where}: checksum does not match, block skipped")
             return [], [], []
         try:
-            raw = zlib.decompress(payload, bufsize=max(raw_len, 1))
-            if len(raw) != raw_len:
-                raise ValueError(f"expected {raw_len} bytes, found {len(raw)}")
+            inflate = zlib.decompressobj()
+            raw = inflate.decompress(payload, raw_len + 1)
+            if len(raw) != raw_len or not inflate.eof:
+                raise ValueError(f"does not inflate to the {raw_len} bytes its header says")
             return _decode_records(raw, records)
         except (zlib.error, ValueError, UnicodeDecodeError) as err:
             self.warnings.append(f"{self.path}: {where}: {err}; block skipped")
@@ -550,6 +640,48 @@ class ShowrecReader:
                 break
         ordered = [fr for frames in reversed(picked) for fr in frames]
         return merge_state(ordered, t_us)
+
+    def iter_time_ordered(self, gaps: list[Gap] | None = None, counts: list[Count] | None = None
+                          ) -> Iterator[Frame]:
+        """Every frame in time order, decoding blocks lazily (their gap
+        markers and counts into ``gaps`` and ``counts`` when given).
+
+        Stamps may go back a little (an imported capture's packets out of
+        order), even across blocks: a block is decoded once the merge
+        reaches its first stamp and frames wait in a heap until no
+        undecoded block can hold an earlier one. Memory: the blocks that
+        overlap the current time.
+        """
+        blocks = sorted(self.blocks, key=lambda b: b.first_us)
+        heap: list[tuple[int, int, Frame]] = []
+        order = k = 0
+        while k < len(blocks) or heap:
+            while k < len(blocks) and (not heap or blocks[k].first_us <= heap[0][0]):
+                frames, block_gaps, block_counts = self.read_block(blocks[k])
+                if gaps is not None:
+                    gaps.extend(block_gaps)
+                if counts is not None:
+                    counts.extend(block_counts)
+                for fr in frames:
+                    heapq.heappush(heap, (fr.t_us, order, fr))
+                    order += 1
+                k += 1
+            if heap:
+                yield heapq.heappop(heap)[2]
+
+    def summary(self) -> dict:
+        """``timeline info``'s data (see :class:`~showrender.model.timeline.TimelineSummary`),
+        streamed block by block: memory does not grow with the recording."""
+        acc = TimelineSummary()
+        gaps: list[Gap] = []
+        counts: list[Count] = []
+        for fr in self.iter_time_ordered(gaps, counts):
+            acc.add_frame(fr)
+        for g in gaps:
+            acc.add_gap(g)
+        for c in counts:
+            acc.add_count(c)
+        return {**acc.result(sacn_source_names(self.meta)), "closed_cleanly": self.closed_cleanly}
 
     def timeline(self) -> Timeline:
         tl = Timeline(meta=dict(self.meta))
@@ -637,19 +769,34 @@ def read_showrec(path: str | Path, **_: object) -> Timeline:
 
 def write_showrec(timeline: Timeline, path: str | Path, **_: object) -> None:
     """Write a whole timeline (imports, conversions): block boundaries by
-    show time and size only, so the same timeline gives the same bytes."""
+    show time and size only, so the same timeline gives the same bytes.
+
+    Written whole or not at all: to a temp file beside ``path``, renamed
+    over it once closed with its index, so a killed import never leaves a
+    shorter file that reads as a clean recording.
+    """
+    path = Path(path)
     meta = {k: v for k, v in timeline.meta.items() if k not in ("start_unix_us", "format")}
     if timeline.meta.get("format", "showrec") != "showrec":
         meta["source_format"] = timeline.meta["format"]
     start = int(timeline.meta.get("start_unix_us", 0) or 0)
-    with ShowrecWriter(path, meta=meta, start_unix_us=start, flush_interval_s=None) as w:
-        for _, _, item in sorted(_records(timeline), key=lambda r: (r[0], r[1])):
-            if isinstance(item, Frame):
-                w.add_frame(item)
-            elif isinstance(item, Gap):
-                w.add_gap(item)
-            else:
-                w.add_count(item)
+    tmp = temp_path(path)
+    try:
+        with ShowrecWriter(tmp, meta=meta, start_unix_us=start, flush_interval_s=None) as w:
+            for _, _, item in sorted(_records(timeline), key=lambda r: (r[0], r[1])):
+                if isinstance(item, Frame):
+                    w.add_frame(item)
+                elif isinstance(item, Gap):
+                    w.add_gap(item)
+                else:
+                    w.add_count(item)
+        os.replace(tmp, path)
+    except OSError as err:
+        remove_quietly(tmp)
+        raise FormatError(path, None, f"cannot write: {err.strerror or err}") from None
+    except BaseException:
+        remove_quietly(tmp)
+        raise
 
 
 def _records(tl: Timeline) -> Iterable[tuple[int, int, Frame | Gap | Count]]:

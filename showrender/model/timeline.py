@@ -169,69 +169,162 @@ def sorted_frames(frames: Iterable[Frame]) -> list[Frame]:
 
 def changing_channels(frames: Iterable[Frame]) -> dict[int, list[int]]:
     """Per universe, the 1-based channels whose level ever changes."""
-    # Differences are collected as one big integer per universe (slot i is
-    # byte i, XOR against the first frame): this stays fast on hours of frames.
-    first: dict[int, int] = {}
-    diff: dict[int, int] = {}
+    acc = TimelineSummary()
     for f in frames:
+        acc.add_frame(f)
+    return acc.changing_channels()
+
+
+class TimelineSummary:
+    """What ``timeline info`` reports, gathered one frame at a time, so a
+    recording of hours is summarised while it streams, in memory that does
+    not grow with its length (a few integers per universe and source).
+
+    Frames must come in time order per universe for the silences to be
+    right (``Timeline.frames`` are; ``ShowrecReader.iter_time_ordered``
+    gives them so). Times in the result are seconds since the recording's
+    first frame, the convention of every showrender output (plot, render,
+    CSV); ``first_frame_us`` says where that frame lies after the
+    recording's start.
+    """
+
+    def __init__(self, min_gap_us: int = 1_000_000):
+        self.min_gap_us = min_gap_us
+        self.frames = 0
+        self.t_first: int | None = None
+        self.t_last: int | None = None
+        self._n: dict[int, int] = {}
+        self._span: dict[int, list[int]] = {}  # universe -> [first, last] level frame time
+        self._prev: dict[int, int] = {}
+        self._sources: dict[int, set[str]] = {}
+        self._non_level: dict[int, int] = {}
+        # Differences as one big integer per universe (slot i is byte i, XOR
+        # against the universe's first frame): fast on hours of frames.
+        self._ref: dict[int, int] = {}
+        self._diff: dict[int, int] = {}
+        self._silences: list[tuple[int, int, int]] = []
+        self.gaps: list[Gap] = []
+        self.counts: dict[str, int] = {}
+
+    def add_frame(self, f: Frame) -> None:
+        self.frames += 1
+        t = f.t_us
+        if self.t_first is None or t < self.t_first:
+            self.t_first = t
+        if self.t_last is None or t > self.t_last:
+            self.t_last = t
+        u = f.universe
         if not f.is_levels:
-            continue
-        v = int.from_bytes(f.slots.ljust(MAX_SLOTS, b"\0"), "big")
-        if f.universe not in first:
-            first[f.universe] = v
-            diff[f.universe] = 0
+            self._non_level[u] = self._non_level.get(u, 0) + 1
+            return
+        self._n[u] = self._n.get(u, 0) + 1
+        span = self._span.get(u)
+        if span is None:
+            self._span[u] = [t, t]
         else:
-            diff[f.universe] |= v ^ first[f.universe]
-    out: dict[int, list[int]] = {}
-    for u in sorted(first):
-        d = diff[u].to_bytes(MAX_SLOTS, "big")
-        out[u] = [i + 1 for i, b in enumerate(d) if b]
-    return out
+            span[0] = min(span[0], t)
+            span[1] = max(span[1], t)
+        prev = self._prev.get(u)
+        if prev is not None and t - prev > self.min_gap_us:
+            self._silences.append((prev, t, u))
+        self._prev[u] = t
+        srcs = self._sources.get(u)
+        if srcs is None:
+            srcs = self._sources[u] = set()
+        srcs.add(f.source)
+        v = int.from_bytes(f.slots.ljust(MAX_SLOTS, b"\0"), "big")
+        ref = self._ref.get(u)
+        if ref is None:
+            self._ref[u] = v
+            self._diff[u] = 0
+        else:
+            self._diff[u] |= v ^ ref
+
+    def add_gap(self, g: Gap) -> None:
+        self.gaps.append(g)
+
+    def add_count(self, c: Count) -> None:
+        self.counts[c.name] = self.counts.get(c.name, 0) + c.n
+
+    def changing_channels(self) -> dict[int, list[int]]:
+        out: dict[int, list[int]] = {}
+        for u in sorted(self._ref):
+            d = self._diff[u].to_bytes(MAX_SLOTS, "big")
+            out[u] = [i + 1 for i, b in enumerate(d) if b]
+        return out
+
+    def result(self, source_names: dict[str, str] | None = None) -> dict:
+        """JSON-ready data; ``source_names`` maps a source id to the name
+        the packets carry (sACN), shown instead of the bare id."""
+        t0 = self.t_first or 0
+        names = source_names or {}
+
+        def s(t_us: int) -> float:
+            return (t_us - t0) / 1e6
+
+        changing = self.changing_channels()
+        universes = []
+        for u in sorted(set(self._n) | set(self._non_level)):
+            n = self._n.get(u, 0)
+            first, last = self._span.get(u, (t0, t0))
+            span = (last - first) / 1e6
+            universes.append({
+                "universe": u,
+                "frames": n,
+                "first_s": s(first),
+                "last_s": s(last),
+                "rate_hz": round((n - 1) / span, 3) if span > 0 else 0.0,
+                "sources": sorted(source_label(x, names) for x in self._sources.get(u, ())),
+                "changing_channels": changing.get(u, []),
+                "non_level_frames": self._non_level.get(u, 0),
+            })
+        gaps = [{"start_s": s(g.start_us), "end_s": s(g.end_us), "universe": g.universe,
+                 "reason": g.reason or "gap marker"} for g in self.gaps]
+        gaps += [{"start_s": s(a), "end_s": s(b), "universe": u, "reason": "silence"} for a, b, u in self._silences]
+        gaps.sort(key=lambda g: (g["start_s"], g["universe"] or 0))
+        end = max([self.t_last or 0] + [g.end_us for g in self.gaps]) if self.frames or self.gaps else 0
+        return {
+            "time_origin": "first frame",
+            "first_frame_after_start_s": t0 / 1e6,
+            "duration_s": (end - t0) / 1e6 if self.frames else 0.0,
+            "frames": self.frames,
+            "universes": universes,
+            "gaps": gaps,
+            "counts": dict(sorted(self.counts.items())),
+        }
+
+
+def source_label(source: str, names: dict[str, str] | None = None) -> str:
+    """A source id as a person reads it: an sACN source by the name its
+    packets carry, with its CID after it (``sacn:Desk A (cid 0123abcd...)``)."""
+    source = "".join(c if c.isprintable() else "?" for c in source)  # a file's bytes, printed
+    kind, _, rest = source.partition(":")
+    if kind != "sacn":
+        return source
+    cid, sep, name = rest.partition("|")
+    name = name if sep else "".join(c if c.isprintable() else "?" for c in (names or {}).get(cid, ""))
+    if not name:
+        return source
+    return f"sacn:{name} (cid {cid})"
 
 
 def summarize(tl: Timeline, min_gap_us: int = 1_000_000) -> dict:
-    """What ``timeline info`` reports, as JSON-ready data.
+    """What ``timeline info`` reports, as JSON-ready data (see :class:`TimelineSummary`).
 
-    Times are seconds since the recording's start (``t_us / 1e6``).
-    ``gaps`` holds the recorder's gap markers and every silence longer
-    than ``min_gap_us`` in a universe's level frames.
+    Times are seconds since the recording's first frame. ``gaps`` holds the
+    recorder's gap markers and every silence longer than ``min_gap_us`` in a
+    universe's level frames.
     """
-    per: dict[int, list[Frame]] = {}
-    non_level: dict[int, int] = {}
+    acc = TimelineSummary(min_gap_us)
     for f in tl.frames:
-        if f.is_levels:
-            per.setdefault(f.universe, []).append(f)
-        else:
-            non_level[f.universe] = non_level.get(f.universe, 0) + 1
-    changing = changing_channels(tl.frames)
-    universes = []
-    gaps = [{"start_s": g.start_us / 1e6, "end_s": g.end_us / 1e6, "universe": g.universe,
-             "reason": g.reason or "gap marker"} for g in tl.gaps]
-    for u in sorted(set(per) | set(non_level)):
-        fs = per.get(u, [])
-        first = fs[0].t_us if fs else 0
-        last = fs[-1].t_us if fs else 0
-        span = (last - first) / 1e6
-        universes.append({
-            "universe": u,
-            "frames": len(fs),
-            "first_s": first / 1e6,
-            "last_s": last / 1e6,
-            "rate_hz": round((len(fs) - 1) / span, 3) if span > 0 else 0.0,
-            "sources": sorted({f.source for f in fs}),
-            "changing_channels": changing.get(u, []),
-            "non_level_frames": non_level.get(u, 0),
-        })
-        for a, b in zip(fs, fs[1:]):
-            if b.t_us - a.t_us > min_gap_us:
-                gaps.append({"start_s": a.t_us / 1e6, "end_s": b.t_us / 1e6, "universe": u, "reason": "silence"})
-    gaps.sort(key=lambda g: (g["start_s"], g["universe"] or 0))
-    start = min((f.t_us for f in tl.frames), default=0)
-    end = max([f.t_us for f in tl.frames[-1:]] + [g.end_us for g in tl.gaps], default=0)
-    return {
-        "duration_s": (end - start) / 1e6,
-        "frames": len(tl.frames),
-        "universes": universes,
-        "gaps": gaps,
-        "counts": dict(sorted(tl.totals().items())),
-    }
+        acc.add_frame(f)
+    for g in tl.gaps:
+        acc.add_gap(g)
+    for c in tl.counts:
+        acc.add_count(c)
+    return acc.result(sacn_source_names(tl.meta))
+
+
+def sacn_source_names(meta: dict[str, str]) -> dict[str, str]:
+    """CID hex -> source name, from the ``sacn.source.<cid>`` metadata a capture import writes."""
+    return {k[len("sacn.source."):]: v for k, v in meta.items() if k.startswith("sacn.source.")}

@@ -53,6 +53,17 @@ class SacnExtended:
         return {1: "sync", 2: "discovery"}.get(self.framing_vector, f"extended vector {self.framing_vector}")
 
 
+def source_id(pkt: SacnData) -> str:
+    """The frame source of an sACN sender: ``sacn:<CID hex>|<source name>``.
+
+    The CID identifies the sender (merging and sequence checks go by it);
+    the name is what a desk calls itself and what a person recognises, so
+    it travels with every frame (``timeline info`` shows it). Control
+    characters in the name, which comes off the wire, are replaced."""
+    name = "".join(c if c.isprintable() else "?" for c in pkt.source_name).strip()
+    return f"sacn:{pkt.cid.hex()}|{name}" if name else f"sacn:{pkt.cid.hex()}"
+
+
 def is_sacn(data: bytes) -> bool:
     return data[4:16] == ACN_ID
 

@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from showrender.cli.main import cli
-from showrender.formats.showrec import read_showrec, write_showrec
+from showrender.formats.showrec import ShowrecReader, read_showrec, write_showrec
 from showrender.model.timeline import Frame, Gap, Timeline
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
@@ -112,3 +112,196 @@ def test_plot_writes_a_png(tmp_path, recording):
     assert run("plot", recording, "--channels", "1/0-3", "-o", out).exit_code == 2
     result = run("plot", recording, "--channels", "9/1", "-o", out)
     assert result.exit_code == 2 and "universe 9 is not in the recording" in result.output
+
+
+# --- issue 12: bad files, atomic writes, unclosed recordings -----------------------------
+
+def one_line_error(result) -> str:
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in result.output, result.output
+    assert "\0" not in result.output
+    return lines[0]
+
+
+def test_empty_showrec_is_an_error_not_0_frames(tmp_path):
+    empty = tmp_path / "empty.showrec"
+    empty.write_bytes(b"")
+    for cmd in (["info", empty], ["import", empty, "-o", tmp_path / "x.showrec"],
+                ["export", empty, "-o", tmp_path / "x.csv"]):
+        line = one_line_error(run(*cmd))  # was: "dmx-csv, 0.000 s, 0 frames", exit 0
+        assert "file is empty (0 bytes)" in line
+    assert not (tmp_path / "x.showrec").exists()
+
+
+def test_csv_universe_past_32_bits_leaves_no_showrec(tmp_path):
+    src = tmp_path / "u.csv"
+    src.write_text("time_s,universe,1\n0.0,4294967297,5\n")
+    out = tmp_path / "u.showrec"
+    line = one_line_error(run("import", src, "-o", out))  # was: struct.error and a 60-byte file
+    assert "column 2 (universe)" in line and "4294967295" in line
+    assert not out.exists()
+
+
+def test_import_killed_midway_leaves_the_previous_file(tmp_path, recording, monkeypatch):
+    from showrender.formats import showrec
+
+    out = tmp_path / "out.showrec"
+    out.write_bytes(recording.read_bytes())
+    before = out.read_bytes()
+    src = tmp_path / "long.csv"
+    src.write_text("time_s,universe,1\n" + "".join(f"{i / 44:.6f},1,{i % 256}\n" for i in range(44 * 60)))
+    added = {"n": 0}
+    real = showrec.ShowrecWriter.add_frame
+
+    def dies_midway(self, frame):
+        added["n"] += 1
+        if added["n"] == 2000:  # several blocks are on disk by now
+            raise KeyboardInterrupt
+        real(self, frame)
+
+    monkeypatch.setattr(showrec.ShowrecWriter, "add_frame", dies_midway)
+    run("import", src, "-o", out)
+    assert out.read_bytes() == before  # was: a shorter recording that reads as clean
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out.showrec", "long.csv", "rec.showrec"])
+
+
+def test_import_sigkilled_never_leaves_a_partial_recording(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    src = tmp_path / "long.csv"
+    rows = "".join(f"{i / 44:.6f},{1 + i % 4}," + ",".join([str(i % 256)] * 64) + "\n" for i in range(44 * 300))
+    src.write_text("time_s,universe\n" + rows)
+    out = tmp_path / "out.showrec"
+    proc = subprocess.Popen([sys.executable, "-c", "from showrender.cli.main import cli; cli()",
+                             "timeline", "import", str(src), "-o", str(out)],
+                            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if any(p.name != src.name and p.stat().st_size > 0 for p in tmp_path.iterdir()):
+                break  # writing has begun
+            time.sleep(0.002)
+    finally:
+        proc.kill()
+        proc.wait(10)
+        proc.stderr.close()
+    if out.exists():  # the import finished before the kill: then it is whole
+        with ShowrecReader(out) as r:
+            assert r.closed_cleanly and sum(b.records for b in r.blocks) == 44 * 300
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name not in (src.name, out.name)]
+    assert all(p.endswith(".tmp") for p in leftovers), leftovers  # only the temp of a writer killed
+
+
+def test_info_says_when_a_recording_was_not_closed_cleanly(tmp_path, recording):
+    data = recording.read_bytes()
+    cut = data.rindex(b"SRIX")  # the recorder died before writing its index
+    killed = tmp_path / "killed.showrec"
+    killed.write_bytes(data[:cut])
+    result = run("info", killed)
+    assert result.exit_code == 0, result.output
+    assert "NOT CLOSED CLEANLY" in result.output.splitlines()[0]
+    assert "not closed cleanly" in result.output and "complete blocks" in result.output
+    info = json.loads(run("info", killed, "--json").output)
+    assert info["closed_cleanly"] is False and info["frames"] == 309
+    assert json.loads(run("info", recording, "--json").output)["closed_cleanly"] is True
+
+
+def test_info_streams_a_showrec(tmp_path, monkeypatch):
+    from showrender.formats import showrec
+
+    frames = [Frame(i * 22_727, 1 + i % 4, bytes([i % 256]) * 64) for i in range(20_000)]
+    path = tmp_path / "long.showrec"
+    write_showrec(Timeline(frames=frames), path)
+
+    def whole(*_a, **_k):
+        raise AssertionError("timeline info read the whole recording into memory")
+
+    monkeypatch.setattr(showrec.ShowrecReader, "timeline", whole)
+    result = run("info", path, "--json")
+    assert result.exit_code == 0, result.output
+    info = json.loads(result.output)
+    assert info["frames"] == 20_000 and [u["frames"] for u in info["universes"]] == [5000] * 4
+
+
+# --- issue 18: one time convention, sACN names, plot colours -------------------------------
+
+def late_recording(tmp_path) -> Path:
+    """A live recording whose first frame came 4.96 s after the recorder started."""
+    frames = [Frame(4_960_000 + i * 25_000, 1, bytes([i % 256, 3]), source="a") for i in range(80)]
+    path = tmp_path / "late.showrec"
+    write_showrec(Timeline(frames=frames, gaps=[Gap(5_960_000, 6_000_000, 1, "unplugged")]), path)
+    return path
+
+
+def test_info_csv_and_plot_share_one_time_origin(tmp_path):
+    from showrender.plot.timeline import plot_channels
+
+    path = late_recording(tmp_path)
+    info = json.loads(run("info", path, "--json").output)
+    u = info["universes"][0]
+    assert u["first_s"] == 0.0 and u["last_s"] == pytest.approx(79 * 0.025)  # was 4.96 .. 6.935
+    assert info["time_origin"] == "first frame" and info["first_frame_after_start_s"] == pytest.approx(4.96)
+    assert info["gaps"][0]["start_s"] == pytest.approx(1.0)
+    text = run("info", path).output
+    assert "times in seconds from the first frame, which came 4.960 s after the recording started" in text
+    csv_path = tmp_path / "late.csv"
+    assert run("export", path, "-o", csv_path).exit_code == 0
+    assert csv_path.read_text().splitlines()[1].startswith("0.000000,1,")  # was 4.960000
+    tl = read_showrec(path)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    captured = {}
+    real_savefig = plt.Figure.savefig
+
+    def keep(fig, *a, **k):
+        captured["x0"] = min(line.get_xdata()[0] for ax in fig.axes for line in ax.get_lines())
+        captured["label"] = fig.axes[-1].get_xlabel()
+        return real_savefig(fig, *a, **k)
+
+    plt.Figure.savefig = keep
+    try:
+        plot_channels(tl, [(1, 1)], tmp_path / "p.png")
+    finally:
+        plt.Figure.savefig = real_savefig
+    assert captured["x0"] == 0.0 and "first frame" in captured["label"]
+
+
+def test_sacn_sources_are_listed_by_name(tmp_path):
+    import io
+
+    import dpkt
+
+    from showrender.protocols.sacn import build_sacn
+
+    out = io.BytesIO()
+    w = dpkt.pcap.Writer(out, linktype=101)
+    for i in range(3):
+        payload = build_sacn(1, bytes([i]) * 4, sequence=i, cid=b"C" * 16, source_name="FOH Desk A")
+        u = dpkt.udp.UDP(sport=5568, dport=5568, data=payload)
+        u.ulen = len(u)
+        w.writepkt(bytes(dpkt.ip.IP(src=b"\x0a\0\0\x05", dst=b"\xef\xff\0\x01", p=17, data=u)), ts=i * 0.025)
+    cap = tmp_path / "s.pcap"
+    cap.write_bytes(out.getvalue())
+    rec = tmp_path / "s.showrec"
+    assert run("import", cap, "-o", rec).exit_code == 0
+    info = json.loads(run("info", rec, "--json").output)
+    assert info["universes"][0]["sources"] == [f"sacn:FOH Desk A (cid {(b'C' * 16).hex()})"]  # was the bare CID
+    assert "from sacn:FOH Desk A (cid " in run("info", rec).output
+
+
+def test_plot_past_ten_channels_never_repeats_a_colour_in_one_axes(tmp_path, recording):
+    from showrender.plot.timeline import plot_channels
+
+    tl = read_showrec(recording)
+    for n in (10, 16, 40):
+        layout = plot_channels(tl, [(1, c) for c in range(1, n + 1)], tmp_path / f"p{n}.png")
+        assert [x["label"] for x in layout] == [f"1/{c}" for c in range(1, n + 1)]
+        pairs = {(x["axes"], x["color"]) for x in layout}
+        assert len(pairs) == n  # each channel distinguishable: its own colour or its own strip
+        assert (tmp_path / f"p{n}.png").read_bytes()[:4] == b"\x89PNG"
