@@ -11,7 +11,7 @@ from typing import Callable
 from showrender.formats.showrec import ShowrecWriter
 from showrender.model.timeline import Count, Frame, Gap
 
-DROPPED = ("overflow", "overrun", "sequence_lost", "out_of_order", "truncated")
+DROPPED = ("overflow", "overrun", "sequence_lost", "out_of_order", "truncated", "socket_overflow")
 CORRUPT = ("corrupt", "malformed")
 
 
@@ -61,6 +61,14 @@ def status_line(stats: RecorderStats, file_bytes: int) -> str:
     return " | ".join(parts)
 
 
+class _WriteFailed(Exception):
+    """Writing the recording failed (a full disk, a removed drive); ``error`` is the OSError."""
+
+    def __init__(self, error: OSError):
+        super().__init__(error)
+        self.error = error
+
+
 class Recorder:
     """Runs sources into ``writer`` until a stop condition or Ctrl-C.
 
@@ -74,11 +82,19 @@ class Recorder:
         self._clock = clock_us or (lambda: time.monotonic_ns() // 1000)
         self.t0 = self._clock()
         self.stats = RecorderStats(started_us=0)
+        #: the OSError that stopped the recording (a full disk), if one did
+        self.write_error: OSError | None = None
 
     def now(self) -> int:
         return self._clock() - self.t0
 
     def record(self, items: list) -> None:
+        try:
+            self._record(items)
+        except OSError as err:
+            raise _WriteFailed(err) from err
+
+    def _record(self, items: list) -> None:
         st = self.stats
         for it in items:
             if isinstance(it, Frame):
@@ -102,7 +118,11 @@ class Recorder:
             status: Callable[[str], None] | None = None, status_every_s: float = 0.25,
             stop: Callable[[], bool] | None = None) -> str:
         """Record; returns why it stopped (``duration``, ``silence``,
-        ``interrupted`` by Ctrl-C, ``stopped`` when ``stop()`` said so)."""
+        ``interrupted`` by Ctrl-C, ``stopped`` when ``stop()`` returned True,
+        or the string it returned, such as ``SIGTERM``; ``write error`` when
+        the file could not be written, the error in :attr:`write_error`).
+        Whatever the reason, the sources and the file are closed; a file
+        that hit a full disk keeps every block written before."""
         sel = selectors.DefaultSelector()
         registered: dict[object, int] = {}
         next_status = 0
@@ -123,18 +143,24 @@ class Recorder:
                             registered[s] = fd
                     if fd is None:
                         self.record(s.poll(now))
-                timeout = 0.05
+                # wake in time for the flush deadline: a kill loses at most flush_interval_s
+                due = self.writer.flush_due()
+                timeout = 0.05 if due is None else min(0.05, due)
                 events = sel.select(timeout) if registered else (time.sleep(timeout) or [])
                 now = self.now()
                 for key, _ in events:
                     self.record(key.data.read(now))
-                self.writer.tick()
+                try:
+                    self.writer.tick()
+                except OSError as err:
+                    raise _WriteFailed(err) from err
                 self.stats.now_us = now
                 if status and now >= next_status:
                     status(status_line(self.stats, self.writer.bytes_written))
                     next_status = now + int(status_every_s * 1e6)
-                if stop is not None and stop():
-                    reason = "stopped"
+                asked = stop() if stop is not None else None
+                if asked:
+                    reason = asked if isinstance(asked, str) else "stopped"
                     break
                 if duration_s is not None and now >= duration_s * 1e6:
                     reason = "duration"
@@ -146,11 +172,19 @@ class Recorder:
                         break
         except KeyboardInterrupt:
             reason = "interrupted"
+        except _WriteFailed as failed:
+            self.write_error = failed.error
+            reason = "write error"
         finally:
             sel.close()
             for s in self.sources:
                 s.close()
-            self.writer.close()
+            try:
+                self.writer.close()
+            except OSError as err:
+                # a full disk: what was written stays, the index is missing
+                self.write_error = self.write_error or err
+                reason = "write error"
         return reason
 
     @staticmethod

@@ -5,27 +5,67 @@ from __future__ import annotations
 import errno
 import socket
 import struct
+import sys
 
 from showrender.model.timeline import Count, Frame
 from showrender.protocols import artnet, sacn
 from showrender.protocols.sequence import ArtSyncGate, SequenceTracker
 
 
-def _socket(bind: str, port: int) -> socket.socket:
+# Linux: each datagram carries the socket's running count of datagrams the
+# kernel dropped for want of buffer space (socket(7)); not in the socket module.
+SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40 if sys.platform.startswith("linux") else None)
+# A burst of a few thousand full Art-Net/sACN packets fits (the kernel caps it at net.core.rmem_max).
+RECEIVE_BUFFER = 8 << 20
+_DROPS = struct.Struct("=I")
+
+
+class PortInUse(OSError):
+    """The UDP port is held by another program (a second recorder, a desk, olad)."""
+
+
+def _socket(bind: str, port: int) -> tuple[socket.socket, bool]:
+    """A bound non-blocking UDP socket, and whether it reports kernel drops.
+
+    No SO_REUSEADDR: with it a second recorder on the same port binds too
+    and, on Linux, takes every unicast packet while the first records
+    nothing, silently. Without it the second bind fails and says why.
+    """
     family = socket.AF_INET6 if ":" in bind else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_DGRAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    if family == socket.AF_INET:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
-    sock.bind((bind, port))
-    sock.setblocking(False)
-    return sock
+    try:
+        if family == socket.AF_INET:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+        except OSError:
+            pass  # the default buffer still works; drops are counted below
+        drops = False
+        if SO_RXQ_OVFL is not None:
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+                drops = True
+            except OSError:
+                pass
+        try:
+            sock.bind((bind, port))
+        except OSError as err:
+            if err.errno == errno.EADDRINUSE:
+                raise PortInUse(err.errno, f"UDP port {port} on {bind} is already in use by another program "
+                                "(a second recorder, a desk or olad); stop it or record on another port") from None
+            raise
+        sock.setblocking(False)
+        return sock, drops
+    except BaseException:
+        sock.close()
+        raise
 
 
 class _UdpSource:
     def __init__(self, bind: str, port: int, universes: set[int] | None):
         self.universes = universes
-        self.sock = _socket(bind, port)
+        self.sock, self._reports_drops = _socket(bind, port)
+        self._kernel_drops = 0  # the socket's running drop count, last seen
         self.port = self.sock.getsockname()[1]
         self.status = f"listening on {bind}:{self.port}"
         self.warnings: list[str] = []
@@ -40,13 +80,24 @@ class _UdpSource:
         out: list = []
         for _ in range(1000):  # bounded: other sources get their turn
             try:
-                data, addr = self.sock.recvfrom(2048)
+                if self._reports_drops:
+                    data, ancillary, _, addr = self.sock.recvmsg(2048, socket.CMSG_SPACE(_DROPS.size))
+                else:
+                    (data, addr), ancillary = self.sock.recvfrom(2048), ()
             except BlockingIOError:
                 break
             except OSError as err:
                 if err.errno in (errno.EAGAIN, errno.EINTR):
                     break
                 raise
+            for level, kind, value in ancillary:
+                if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(value) >= _DROPS.size:
+                    total = _DROPS.unpack_from(value)[0]
+                    lost = (total - self._kernel_drops) & 0xFFFFFFFF
+                    self._kernel_drops = total
+                    if lost:
+                        # datagrams that never reached us: the receive buffer was full
+                        out.append(Count(now_us, "socket_overflow", lost))
             out += self.packet(now_us, data, addr[0])
         return out
 
@@ -133,7 +184,7 @@ class SacnSource(_UdpSource):
             return [Count(now, f"sacn {pkt.name}")]
         if not self.wanted(pkt.universe):
             return []
-        source = f"sacn:{pkt.cid.hex()}"
+        source = sacn.source_id(pkt)
         verdict = self.seq.check((pkt.universe, source), pkt.sequence)
         if verdict.out_of_order:
             return [Count(now, "out_of_order", 1, pkt.universe)]

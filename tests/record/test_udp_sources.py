@@ -84,7 +84,7 @@ def test_sacn_priority_sequence_and_multicast_groups(tmp_path):
         (1, b"\x0a", 100, 5), (1, b"\x14", 150, 9), (1, b"\x0c", 100, 7), (260, b"\x05", 0, 0)]
     assert tl.totals() == {"out_of_order": 1, "sequence_lost": 1, "sacn_preview": 1}
     state = tl.state_at(tl.frames[-1].t_us)
-    assert state.levels[1] == b"\x14" and state.winner[1] == "sacn:" + b.hex()  # priority 150 wins
+    assert state.levels[1] == b"\x14" and state.winner[1] == "sacn:" + b.hex() + "|showrender"  # priority 150 wins, named
 
 
 def free_udp_port() -> int:
