@@ -29,6 +29,7 @@ def check(show: str) -> None:
     fixtures, venue, _ = read_show_patch(show)
     base = Path(show).resolve().parent
     footprints, errors = {}, {}
+    warnings: list[str] = []
     for fx in fixtures:
         try:
             prof = load_profile(fx.profile, base=base)
@@ -37,6 +38,9 @@ def check(show: str) -> None:
             continue
         try:
             footprints[fx.id] = prof.mode(fx.mode).footprint
+            if footprints[fx.id] == 0:  # the profile's own warning (GDTF modes with no channels)
+                warnings.append(f"{fx.id}: warning: mode {prof.mode(fx.mode).name!r} of {fx.profile} has no DMX "
+                                "channels: the fixture is patched but controls nothing")
         except KeyError:
             footprints[fx.id] = None
             errors[fx.id] = f"unknown mode {fx.mode!r} of {fx.profile} (modes: {', '.join(prof.mode_names())})"
@@ -44,6 +48,8 @@ def check(show: str) -> None:
     if venue is not None:
         lights = set(venue_light_positions(venue))
     problems = check_patch(fixtures, footprints, errors, lights)
+    for w in warnings:
+        click.echo(f"{show}: {w}", err=True)
     for p in problems:
         click.echo(f"{show}: {p}")
     if problems:

@@ -263,6 +263,25 @@ def test_empty_modes_carry_a_warning(shared):
         assert any(name in w and "no DMX channels" in w for w in prof.warnings)
 
 
+def test_patch_check_warns_of_an_empty_mode(shared, tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from showrender.cli.main import cli
+
+    (tmp_path / "venue").mkdir()
+    (tmp_path / "venue" / "venue.json").write_text(json.dumps({"format": "showrender-venue/1", "lights": [
+        {"id": "L1", "position": [0, 0, 6], "pass": "L1.exr", "pass_intensity": 100}]}))
+    show = tmp_path / "show.yaml"
+    show.write_text("showrender: 1\nname: T\nvenue: venue\npatch:\n"
+                    f"  - {{fixture: p1, profile: '{shared / ADJ}', mode: '9 CH', universe: 1, address: 1, light: L1}}\n")
+    r = CliRunner().invoke(cli, ["patch", "check", str(show)])
+    text = r.output + (getattr(r, "stderr", "") or "")
+    assert r.exit_code == 0, text
+    assert "p1: warning: mode '9 CH'" in text and "no DMX channels" in text
+
+
 # -- 7. load time -------------------------------------------------------------------------------
 
 
