@@ -433,6 +433,7 @@ class _Reader:
         self.wheel_kind: dict[str, str] = {}
         self._caps: dict[tuple[int, int], tuple[Capability, ...]] = {}
         self._content_ids: dict[tuple, int] = {}
+        self._keys: dict[tuple, str] = {}
 
     def _warn(self, text: str) -> None:
         if text not in self.warnings:
@@ -569,6 +570,7 @@ class _Reader:
         for ch in raw:  # equal channels (repeated across modes) share one content id, and capabilities
             ch.content_id = self._content_ids.setdefault(ch.content, len(self._content_ids))
         slots: dict[int, ModeChannel] = {}
+        used: set[str] = set()
         other_breaks = set()
         for inst in self.instances(name, el.get("Geometry"), raw):
             if inst.dmx_break != 1:
@@ -578,23 +580,26 @@ class _Reader:
             lcs = ch.logical_channels
             attr = ch.attribute
             label = f"{inst.geometry}_{attr}"
-            key = f"{name}/{label}"
-            n = 2
-            while key in channels:
-                key = f"{name}/{label} #{n}"
-                n += 1
             nbytes = len(inst.offsets)
-            top = (1 << 8 * nbytes) - 1
-            # instances of one template (pixels, repeated modes) share its capabilities
-            ckey = (ch.content_id, nbytes)
-            if ckey not in self._caps:
-                self._caps[ckey] = (self.capabilities(lcs[0], nbytes, f"{ch.geometry}_{attr}") if lcs
-                                    else (Capability((0, top), "NoFunction"),))
-            caps = self._caps[ckey]
             default = self._dmx(ch.default, nbytes) if ch.default is not None else None
-            channels[key] = Channel(key=key, name=label, capabilities=caps,
-                                    fine_keys=tuple(f"{key} fine{i or ''}" for i in range(nbytes - 1)),
-                                    resolution=nbytes, default_value=default, pixel=inst.pixel)
+            # one Channel for equal channels of several modes (the Astera's 165 modes share
+            # a few hundred); a second equal channel within one mode gets its own
+            sig = (label, ch.content_id, nbytes, default, inst.pixel)
+            key = self._keys.get(sig)
+            if key is None or key in used:
+                key, n = label, 2
+                while key in channels:
+                    key, n = f"{label} #{n}", n + 1
+                ckey = (ch.content_id, nbytes)
+                if ckey not in self._caps:
+                    top = (1 << 8 * nbytes) - 1
+                    self._caps[ckey] = (self.capabilities(lcs[0], nbytes, f"{ch.geometry}_{attr}") if lcs
+                                        else (Capability((0, top), "NoFunction"),))
+                channels[key] = Channel(key=key, name=label, capabilities=self._caps[ckey],
+                                        fine_keys=tuple(f"{key} fine{i or ''}" for i in range(nbytes - 1)),
+                                        resolution=nbytes, default_value=default, pixel=inst.pixel)
+                self._keys.setdefault(sig, key)
+            used.add(key)
             for b, off in enumerate(inst.offsets):
                 if off - 1 in slots:
                     raise FormatError(self.source, f"DMXMode {name!r} channel {label!r} Offset",
