@@ -8,6 +8,7 @@ small archives the tests build themselves.
 from __future__ import annotations
 
 import io
+import re
 import time
 import zipfile
 
@@ -279,7 +280,8 @@ def test_patch_check_warns_of_an_empty_mode(shared, tmp_path):
     r = CliRunner().invoke(cli, ["patch", "check", str(show)])
     text = r.output + (getattr(r, "stderr", "") or "")
     assert r.exit_code == 0, text
-    assert "p1: warning: mode '9 CH'" in text and "no DMX channels" in text
+    # the wording of profiles' version of this warning too (either may be the one on main)
+    assert re.search(r"p1: (mode: )?warning: mode '9 CH' .* has no (DMX )?channels", text), text
 
 
 # -- 7. load time -------------------------------------------------------------------------------
