@@ -731,8 +731,10 @@ class _Reader:
         attr = m.group(0)
         if known:
             ent = (Entity(pf, "K"), Entity(pt, "K"))
-        elif pf == pt == 0.0:
-            ent = (Entity(0.0, "%"), Entity(0.0, "%"))  # "CTC off": the lamp's own temperature
+        elif (named := self._kelvin_from_names(cf, fname)) is not None:
+            ent = named
+        elif pf == pt == 0.0 or re.search(r"\b(raw|off|none|open|no\s*function)\b", fname, re.I):
+            ent = (Entity(0.0, "%"), Entity(0.0, "%"))  # "CTC off", "RAW": the lamp's own temperature
         else:
             # percent of the model's correction scale: -100 % is 3200 K (CTO), +100 % 10000 K (CTB)
             lo, hi = {"CTO": (0.0, -100.0), "CTB": (0.0, 100.0), "CTC": (-100.0, 0.0)}[attr]
@@ -741,6 +743,21 @@ class _Reader:
             ent = (Entity(lo, "%"), Entity(hi, "%"))
             self._unknown(label, attr, "using the lamp's temperature to 3200 K (CTO/CTC) or 10000 K (CTB)", pf, pt)
         return [Capability(rng, "ColorTemperature", props={"colorTemperature": ent})]
+
+    @staticmethod
+    def _kelvin_from_names(cf, fname: str) -> tuple[Entity, Entity] | None:
+        """Kelvin where an unset range's names give them: sets "2000K" .. "10000K", or a function "5600K"."""
+        def number(text: str) -> float | None:
+            m = re.search(r"(\d{4,5})\s*k\b", text.lower())
+            return float(m.group(1)) if m else None
+
+        sets = sorted(cf.channel_sets, key=lambda cs: (cs.dmx_from.value << 8 * (4 - cs.dmx_from.byte_count)))
+        first = number(sets[0].name) if sets else None
+        last = number(sets[-1].name) if sets else None
+        if first is not None and last is not None and len(sets) >= 2 and first != last:
+            return Entity(first, "K"), Entity(last, "K")
+        constant = number(fname) or (first if len(sets) == 1 else None)
+        return (Entity(constant, "K"), Entity(constant, "K")) if constant else None
 
     def _hsb(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
         part = m.group(1)

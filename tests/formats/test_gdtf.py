@@ -95,6 +95,15 @@ def test_ctc_kelvin_range_on_a_pixel_bar(shared):
     assert (gdtf.Entity(0.0, "%"), gdtf.Entity(0.0, "%")) in kelvins
 
 
+def test_unset_ctc_range_takes_the_kelvin_its_names_give(shared):
+    """SGM P-6: CTC 0..1 in the file, but functions '5600K' and 'RAW' and sets '2000K' .. '10000K'."""
+    prof = _load(shared, SGM)
+    ctc = next(ch for ch in prof.channels.values() if ch.name.endswith("_CTC"))
+    got = [(c.dmx_range, c.props["colorTemperature"]) for c in ctc.capabilities if c.type == "ColorTemperature"]
+    assert got == [((0, 0), (gdtf.Entity(5600.0, "K"),) * 2), ((1, 4), (gdtf.Entity(0.0, "%"),) * 2),
+                   ((5, 255), (gdtf.Entity(2000.0, "K"), gdtf.Entity(10000.0, "K")))]
+
+
 # -- 2. colour families ----------------------------------------------------------------
 
 
@@ -161,6 +170,21 @@ def test_color_macro_family_names_colours(tmp_path):
                      ((30, 255), "Effect")]
     assert caps[1].extra["colors"] == ("#ff0000",)
     assert caps[2].props["colorTemperature"][0] == gdtf.Entity(3200.0, "K")
+
+
+def test_color_macro_family_on_a_real_file(shared):
+    """SGM P-6: ColorMacro1's channel sets name colours ('Congo', 'Red', ...): presets that filter."""
+    prof = _load(shared, SGM)
+    mode = next(m for m in prof.modes if any("ColorMacro1" in (mc.channel or "") for mc in m.channels))
+    model = FixtureModel(prof, mode.name)
+    macro, off = _channel(model, "_ColorMacro1")
+    red = next(c for c in macro.capabilities if c.type == "ColorPreset" and c.extra.get("effectName") == "Red")
+    assert red.extra["colors"] == ("#ff0000",)
+    dmx, _ = model.encode(BeamTarget(intensity=1.0, color="#ffffff"))
+    white = model.evaluate(bytes(dmx)).color
+    dmx[off] = red.dmx_range[0]
+    state = model.evaluate(bytes(dmx))
+    assert min(white) > 0.5 * max(white) and _is_red(state.color), (white, state.color)
 
 
 def test_hsb_family_is_read_as_hue_and_saturation(shared):
