@@ -40,7 +40,7 @@ import math
 import re
 import zipfile
 import zlib
-from collections import OrderedDict, defaultdict
+from collections import OrderedDict, defaultdict, deque
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path, PurePosixPath
@@ -79,6 +79,10 @@ MAX_BREAK = 64
 MAX_MODE_INSTANCES = 8192
 #: Nesting depth of the geometry tree (pygdtf parses it recursively).
 MAX_GEOMETRY_DEPTH = 64
+#: Geometries of a fixture type (the Astera pixel bar has 446) and DMX modes (it has 165):
+#: every mode walks the geometry tree once.
+MAX_GEOMETRIES = 16384
+MAX_MODES = 1024
 
 _ADD = {"R": "Red", "G": "Green", "B": "Blue", "W": "White", "A": "Amber", "UV": "UV", "C": "Cyan",
         "M": "Magenta", "Y": "Yellow", "WW": "Warm White", "CW": "Cold White", "L": "Lime", "LY": "Lime",
@@ -169,7 +173,11 @@ def check_bounds(root: Element, path) -> None:
     """
     ft = root.find("FixtureType")
     modes = ft.find("DMXModes") if ft is not None else None
-    for mi, mode in enumerate(modes.findall("DMXMode") if modes is not None else []):
+    mode_list = modes.findall("DMXMode") if modes is not None else []
+    if len(mode_list) > MAX_MODES:
+        raise FormatError(path, "DMXModes", f"{len(mode_list)} DMX modes, more than the limit of {MAX_MODES} "
+                                            "(showrender.formats.gdtf.MAX_MODES)")
+    for mi, mode in enumerate(mode_list):
         mname = mode.get("Name") or str(mi)
         for ci, ch in enumerate(mode.iter("DMXChannel")):
             where = f"DMXMode {mname!r} DMXChannel {ci + 1}"
@@ -193,8 +201,13 @@ def check_bounds(root: Element, path) -> None:
     if geoms is None:
         return
     stack = [(g, 1) for g in geoms]
+    count = 0
     while stack:
         g, depth = stack.pop()
+        count += 1
+        if count > MAX_GEOMETRIES:
+            raise FormatError(path, "Geometries", f"more than the limit of {MAX_GEOMETRIES} geometries "
+                                                  "(showrender.formats.gdtf.MAX_GEOMETRIES)")
         if depth > MAX_GEOMETRY_DEPTH:
             raise FormatError(path, "Geometries", f"geometry tree nested deeper than the limit of {MAX_GEOMETRY_DEPTH}")
         if g.tag == "GeometryReference":
@@ -503,9 +516,9 @@ class _Reader:
 
     def _geometry(self, name: str | None):
         tops = list(getattr(self.ft, "geometries", []) or [])
-        stack = list(tops)
+        stack = deque(tops)
         while stack:
-            g = stack.pop(0)
+            g = stack.popleft()
             if getattr(g, "name", None) == name:
                 return g
             stack.extend(getattr(g, "geometries", []) or [])

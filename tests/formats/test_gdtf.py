@@ -437,3 +437,17 @@ def test_deep_geometry_nesting_is_refused(tmp_path):
     path = _gdtf(tmp_path / "d.gdtf", "", geometry_extra=deep)
     with pytest.raises(FormatError, match="nested deeper"):
         gdtf.read(path)
+
+
+def test_too_many_modes_or_geometries_are_refused(tmp_path):
+    """Every mode walks the geometry tree: both counts are bounded."""
+    path = _gdtf(tmp_path / "g.gdtf", "", geometry_extra='<Geometry Name="x"/>' * (gdtf.MAX_GEOMETRIES + 1))
+    with pytest.raises(FormatError, match="limit of 16384 geometries"):
+        gdtf.read(path)
+    text = _description("").replace("</DMXModes>", '<DMXMode Name="m"/>' * gdtf.MAX_MODES + "</DMXModes>")
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("description.xml", text)
+    (tmp_path / "m.gdtf").write_bytes(buf.getvalue())
+    with pytest.raises(FormatError, match="DMX modes, more than the limit of 1024"):
+        gdtf.read(tmp_path / "m.gdtf")
