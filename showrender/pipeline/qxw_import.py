@@ -276,6 +276,9 @@ class _Converter:
                     st.label = f"{label} / {st.label}"
             return inner
         if fn.kind == "Collection":
+            if fn.id in stack:
+                self.warnings.append(f"Collection {fn.name!r} runs itself ({where}); the inner run left out")
+                return []
             return self._collection(fn, times, label, stack, where)
         self._skip(fn, where)
         return []

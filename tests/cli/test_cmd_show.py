@@ -86,3 +86,36 @@ def test_import_qxw_bad_input_is_one_line(tmp_path):
     r = CliRunner().invoke(cli, ["show", "import-qxw", str(tmp_path / "enc.qxw"), "-o", str(tmp_path / "o.yaml"),
                                  "--venue", str(venue), "--fixtures", str(tmp_path / "missing")])
     assert r.exit_code == 2 and "does not exist" in r.output
+
+
+def test_a_real_workspace_imports_into_a_project_that_showrender_check_passes(tmp_path, shared):
+    """surfacetesting.qxw (QLC+ 4.14: a cue list of Collections, 133 user fixtures) imported into a
+    self-contained project (the demo venue and the .qxf files it uses copied in, as a user's
+    project holds them), then the whole validator run on it."""
+    import shutil
+
+    from showrender.formats.qlc_qxw import qxf_index, read_workspace
+
+    ws_path = shared / "qlcplus-workspaces" / "surfacetesting.qxw"
+    shutil.copytree(ROOT / "venues" / "demo", tmp_path / "venues" / "demo")
+    (tmp_path / "fixtures").mkdir()
+    index = qxf_index([shared / "libraries" / "qlcplus"])
+    for fx in read_workspace(ws_path).fixtures:
+        if (fx.manufacturer, fx.model) in index:
+            shutil.copy(index[(fx.manufacturer, fx.model)], tmp_path / "fixtures")
+    out = tmp_path / "cues" / "surface.yaml"
+    r = CliRunner().invoke(cli, ["show", "import-qxw", str(ws_path), "-o", str(out), "--venue",
+                                 str(tmp_path / "venues" / "demo"), "--fixtures", str(tmp_path / "fixtures")])
+    assert r.exit_code == 0, r.output
+    assert "136 fixtures, 7 cues from chaser 'Full Show', 5 warnings" in r.output
+    assert "133 fixtures have no usable definition" in r.output
+    r = CliRunner().invoke(cli, ["check", str(out), "--no-images", "--json", str(tmp_path / "report.json")])
+    assert r.exit_code == 0, r.output
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert not [p for p in report["problems"] if p["severity"] == "error"]
+    # the raw blocks are not drawn, so they are not reported as never lit
+    from showrender.formats.show_yaml import read_show
+
+    raw = {fx.id for fx in read_show(out).patch if fx.profile.startswith("generic/raw-")}
+    assert len(raw) == 133
+    assert not [p for p in report["problems"] if p["kind"] == "never_lit" and p["fixture"] in raw]

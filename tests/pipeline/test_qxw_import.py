@@ -133,6 +133,13 @@ def test_a_chaser_that_runs_itself_and_steps_that_set_nothing(tmp_path):
     show, warnings = imported(tmp_path, loop, chaser="inner")
     assert [c.label for c in show.cues] == ["high"]
     assert any("runs itself" in w for w in warnings)
+    # a collection whose member chaser runs the collection again
+    ring = WS.replace('<Step Number="1" FadeIn="0" Hold="0" FadeOut="0">1</Step></Function>',
+                      '<Step Number="1" FadeIn="0" Hold="0" FadeOut="0">9</Step></Function>').replace(
+        '</Engine>', '<Function ID="9" Type="Collection" Name="ring"><Step Number="0">5</Step>'
+                     '<Step Number="1">1</Step></Function></Engine>')
+    show, warnings = imported(tmp_path / "c", ring, chaser="inner")
+    assert [c.label for c in show.cues] == ["high", "ring"] and any("'inner' runs itself" in w for w in warnings)
     empty = WS.replace('<FixtureVal ID="0">0,50,1,200</FixtureVal>', '')
     with pytest.raises(FormatError, match="no step of chaser 'empty' sets a level"):
         imported(tmp_path / "b", empty.replace('Name="inner"', 'Name="empty"').replace(
