@@ -118,6 +118,19 @@ def test_a_user_fixture_is_patched_as_raw_channels_and_played(tmp_path):
     assert prep.frame_count > 0
 
 
+def test_a_definition_the_qxf_reader_refuses_makes_a_raw_block_with_the_reason(tmp_path):
+    folder = tmp_path / "defs"
+    folder.mkdir()
+    (folder / "bar.qxf").write_text('<?xml version="1.0"?><FixtureDefinition xmlns="http://www.qlcplus.org/'
+                                    'FixtureDefinition"><Manufacturer>Nobody</Manufacturer><Model>Homemade Bar'
+                                    '</Model><Channel Name="x"><Capability Min="0" Max="oops">?</Capability>'
+                                    '</Channel></FixtureDefinition>')
+    show, warnings = imported(tmp_path / "p", folders=[folder])
+    assert next(fx for fx in show.patch if fx.id == "bar").profile == "generic/raw-7"
+    raw = next(w for w in warnings if "raw channel blocks" in w)
+    assert "Bar (Nobody Homemade Bar, 7 ch: definition refused: " in raw and "bar.qxf" in raw
+
+
 def test_more_fixtures_than_lights_and_lights_chosen(tmp_path):
     show, warnings = imported(tmp_path, lights=["L1"])
     assert [(fx.id, fx.light) for fx in show.patch] == [("a.1", "L1"), ("a.2", None), ("bar", None)]
