@@ -786,6 +786,13 @@ class _Reader:
             return [Capability(rng, "Intensity", props={"brightness": ent})]
         return None  # HSB_Quality: how the mix is made, not what
 
+    def _cie(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
+        """CIE_X / CIE_Y: a chromaticity coordinate; CIE_Brightness: an intensity."""
+        if m.group(1) == "Brightness":
+            return [Capability(rng, "Intensity", props={"brightness": pct})]
+        return [Capability(rng, "ColorChromaticity", props={"chromaticity": (Entity(pf), Entity(pt))},
+                           extra={"axis": m.group(1).lower()})]
+
     def _color_macro(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
         out = []
         parts = self._set_ranges(cf, rng[0], rng[1], nbytes) or [(rng[0], rng[1], None)]
@@ -994,6 +1001,7 @@ _HANDLERS: tuple[tuple[re.Pattern, Any], ...] = tuple((re.compile(p), h) for p, 
     (r"ColorSub_([A-Za-z]+)", _Reader._color_sub),
     (r"CTO|CTC|CTB", _Reader._color_temperature),
     (r"HSB_(Hue|Saturation|Brightness|Quality)", _Reader._hsb),
+    (r"CIE_(X|Y|Brightness)", _Reader._cie),
     (r"ColorMacro\d*", _Reader._color_macro),
     (_W + r"(WheelIndex|WheelSpin|WheelRandom|WheelAudio|WheelShake|SelectSpin|SelectShake|SelectEffects)?",
      _Reader._wheel),

@@ -197,6 +197,15 @@ def test_hsb_family_is_read_as_hue_and_saturation(shared):
     assert [e.number for e in sat.capabilities[0].props["saturation"]] == [0.0, 100.0]
 
 
+def test_cie_family_is_read_as_chromaticity(shared):
+    prof = _load(shared, ASTERA)
+    for axis in ("X", "Y"):
+        ch = next(ch for ch in prof.channels.values() if ch.name.endswith(f"_CIE_{axis}"))
+        cap = ch.capabilities[0]
+        assert cap.type == "ColorChromaticity" and cap.extra["axis"] == axis.lower()
+        assert [e.number for e in cap.props["chromaticity"]] == [0.0, 0.8]
+
+
 # -- 3. unset physical ranges ------------------------------------------------------------
 
 
