@@ -315,5 +315,16 @@ def _letterbox(rgb: np.ndarray, limit: int) -> np.ndarray:
     return out
 
 
-registry("video").register(Format("mp4", "show movies: H.264 / HEVC 10-bit (PyAV); projector media in",
-                                  (".mp4", ".mov", ".mkv"), read=probe_video))
+def _writers(suffix: str) -> str:
+    return ", ".join(f"render --codec {name}" for name, (_, _, ext) in CODECS.items() if ext == suffix)
+
+
+# The writers listed are the ones `render` uses (CODECS, by container); every
+# container here is also read, as a projector's media.
+registry("video").register(Format(
+    "mp4", f"show movies out: H.264 yuv420p / HEVC 10-bit, BT.709 ({_writers('.mp4')}); projector media in",
+    (".mp4",), read=probe_video, write=VideoWriter))
+registry("video").register(Format(
+    "mov", f"show movies out: ProRes 422 HQ 10-bit, BT.709 ({_writers('.mov')}); projector media in",
+    (".mov",), read=probe_video, write=VideoWriter))
+registry("video").register(Format("mkv", "projector media in (any video FFmpeg decodes)", (".mkv",), read=probe_video))
