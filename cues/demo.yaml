@@ -106,7 +106,8 @@ render:
   shutter_deg: 360             # exposure per frame (strobes are integrated over it)
   exr_compression: zip         # zip | zips | piz | dwaa | dwab | none (half float)
   png: true                    # a PNG preview beside every EXR
-  video: {codec: h264, crf: 18, caption: true}   # h264 | hevc10 | prores
+  video: {codec: h264, crf: 18}  # h264 | hevc10 | prores
+  caption: movie               # cue + timecode burnt in: movie | previews | both | none
   chunk_frames: 240            # longest transition rendered as one independent chunk
   cache_dtype: auto            # fixture contributions: auto (f32 on CPU, f16 on GPU) | float16 | float32
   motion_samples: 1            # sub-frame samples per moving frame: 4-8 blur moves and spins (and cost that much)

@@ -27,8 +27,11 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
 
 @click.command("render")
 @click.argument("show", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), help="Output folder  [default: renders/<show name>]")
-@click.option("--resume", is_flag=True, help="Skip chunks whose files are already complete.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+              help="Output folder  [default: renders/<show name>, a draft (--scale < 1) renders/<show name>-draft]")
+@click.option("--resume", is_flag=True,
+              help="Keep the units whose files are complete and were made by this same render (fingerprint); "
+                   "render the others.")
 @click.option("--cues", "cue_range", help="Only these cues, e.g. 5-12 or 3.5.")
 @click.option("--from", "start", help="Start time: seconds or HH:MM:SS:FF.")
 @click.option("--to", "end", help="End time (exclusive): seconds or HH:MM:SS:FF.")
@@ -36,7 +39,9 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:N or auto.")
 @click.option("--fog-steps", type=params.FOG_STEPS, default=None, help="Override the show's render.fog_steps.")
 @click.option("--codec", type=click.Choice(["h264", "hevc10", "prores"]), help="Override the show's video codec.")
-@click.option("--caption/--no-caption", default=None, help="Burn cue and timecode into the movie.")
+@click.option("--caption/--no-caption", default=None, help="Burn cue and timecode into the movie (or not).")
+@click.option("--captions", type=click.Choice(["movie", "previews", "both", "none"]), default=None,
+              help="Where to burn cue and timecode in  [default: the show's render.caption]")
 @click.option("--exr-compression", type=click.Choice(["zip", "zips", "piz", "dwaa", "dwab", "none"]))
 @click.option("--compile/--no-compile", "compile_march", default=None,
               help="Fuse the fog march with torch.compile  [default: on from 500 images]")
@@ -45,13 +50,15 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
 @click.option("--no-video", is_flag=True, help="Write EXR/PNG only.")
 @click.option("--allow-outside", is_flag=True, help="Allow paths outside the show's folder tree.")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, codec, caption, exr_compression,
-        compile_march, motion_samples, no_video, allow_outside, no_progress):
+@click.option("--progress-every", type=click.FloatRange(min=0), default=30.0, show_default=True,
+              help="Seconds between plain progress lines when stderr is not a terminal (a log, a pipe).")
+def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, codec, caption, captions, exr_compression,
+        compile_march, motion_samples, no_video, allow_outside, no_progress, progress_every):
     """Render SHOW (a show YAML): one still per hold, every transition frame.
 
     \b
     Example:
-      showrender render cues/demo.yaml --scale 0.5
+      showrender render cues/demo.yaml --scale 0.5     # a draft, into renders/demo-draft/
       showrender render cues/demo.yaml --cues 3-4 --resume
     """
     from showrender.formats.show_yaml import read_show
@@ -62,8 +69,8 @@ def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, code
         out=out, device=device, resume=resume, cues=_cue_range(cue_range),
         start_s=None if start is None else parse_time(start, loaded.fps),
         end_s=None if end is None else parse_time(end, loaded.fps),
-        scale=scale, fog_steps=fog_steps, video=not no_video, codec=codec, caption=caption,
-        exr_compression=exr_compression, progress=not no_progress, compile=compile_march,
+        scale=scale, fog_steps=fog_steps, video=not no_video, codec=codec, caption=caption, captions=captions,
+        exr_compression=exr_compression, progress=not no_progress, progress_every=progress_every, compile=compile_march,
         motion_samples=motion_samples,
     )
     render_show(loaded, opts, echo=click.echo)

@@ -109,6 +109,8 @@ class RenderDoc(_Model):
     chunk_frames: Annotated[int, Field(ge=1, le=100000)] = 240
     cache_dtype: Literal["auto", "float16", "float32"] = "auto"
     motion_samples: Annotated[int, Field(ge=1, le=64)] = 1
+    # where the cue and timecode are burnt in; video.caption: true is the older spelling of "movie"
+    caption: Literal["movie", "previews", "both", "none"] | None = None
 
 
 class _ChecksModel(BaseModel):
@@ -271,11 +273,18 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
             raise where.fail(f"patch[{i}].light",
                              f"unknown venue light {fx.light!r} (venue has: {', '.join(sorted(lights))})")
     r = doc.render
+    caption = r.caption
+    if caption is None:
+        caption = "movie" if r.video.caption else "none"
+    elif "caption" in r.video.model_fields_set and r.video.caption != (caption in ("movie", "both")):
+        raise where.fail("render.caption", f"render.caption is {caption!r} but render.video.caption is "
+                                           f"{str(r.video.caption).lower()}: give one of them")
     render = RenderSettings(
         fog_steps=r.fog_steps, seed=r.seed, min_hold_s=r.min_hold_s, shutter_deg=r.shutter_deg,
         exr_compression=r.exr_compression, png=r.png,
         video=VideoSettings(r.video.codec, r.video.crf, r.video.caption),
         chunk_frames=r.chunk_frames, cache_dtype=r.cache_dtype, motion_samples=r.motion_samples,
+        caption=caption,
     )
     checks = doc.checks or ChecksDoc()
     for i, mc in enumerate(checks.marks):

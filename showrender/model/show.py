@@ -121,7 +121,8 @@ class RenderSettings:
     hold; ``shutter_deg``: exposure per frame as a shutter angle (360 = the whole frame);
     ``chunk_frames``: the most frames of one transition rendered as one independent chunk;
     ``motion_samples``: sub-frame samples averaged over each moving frame's exposure
-    (motion blur of moves, spins and strobes; 1: none)."""
+    (motion blur of moves, spins and strobes; 1: none); ``caption``: where the cue and
+    timecode are burnt in: ``movie``, ``previews`` (the PNGs), ``both`` or ``none``."""
 
     fog_steps: int = 8
     seed: int = 0
@@ -133,6 +134,7 @@ class RenderSettings:
     chunk_frames: int = 240
     cache_dtype: str = "auto"    # auto | float16 | float32
     motion_samples: int = 1
+    caption: str = "none"        # movie | previews | both | none
 
 
 @dataclass(frozen=True)

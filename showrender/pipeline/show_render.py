@@ -23,9 +23,15 @@ Output folder (default ``renders/<show name>/``)::
     cues.txt, cues.json            the holds and transitions (the cue split)
     manifest.json                  every file with its cue, frames and time
 
-``resume`` skips chunks whose files all exist (writes are atomic, so a file
-that exists is complete); a partly written chunk is rendered again from
-its cold start, so the frames it rewrites are byte-identical.
+Drafts (``scale`` < 1) default to ``renders/<show name>-draft/``. A folder
+holds one render (``render.json``: show, size, fog steps, motion samples);
+a render with other settings is refused (``pipeline/provenance.py``).
+
+Every EXR carries its unit's fingerprint (what made it: see
+``pipeline/provenance.py``). ``resume`` keeps a unit whose files all exist
+with this render's fingerprint (writes are atomic, so a file that exists is
+complete) and renders every other unit again from its cold start, so the
+frames it rewrites are byte-identical to an uninterrupted render.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ import json
 import math
 import os
 import resource
+import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -50,8 +57,14 @@ from showrender.pipeline.display import to_display
 from showrender.pipeline.playback import (
     DmxShow, TimelineSampler, describe_segments, fixture_models, open_timeline, split_states,
 )
+from showrender.pipeline.provenance import (
+    UnitHasher, check_folder, file_stamp, profile_stamp, venue_stamp, write_folder,
+)
 from showrender.pipeline.rig import Rig
+from showrender.pipeline.timecode import frame_timecode, timecode, timecode_frame
 from showrender.pipeline.venue import Venue, load_venue
+
+CAPTION_MODES = ("movie", "previews", "both", "none")
 
 
 @dataclass
@@ -66,9 +79,11 @@ class RenderOptions:
     fog_steps: int | None = None
     video: bool = True
     codec: str | None = None
-    caption: bool | None = None
+    caption: bool | None = None  # the movie's caption on/off over the show's render.caption
+    captions: str | None = None  # movie | previews | both | none, over the show's render.caption
     exr_compression: str | None = None
     progress: bool = True
+    progress_every: float = 30.0  # seconds between plain progress lines when stderr is not a terminal
     fps: float | None = None
     compile: bool | None = None  # fog march through torch.compile; None: from COMPILE_MIN_IMAGES images on
     motion_samples: int | None = None  # None: the show's render.motion_samples
@@ -106,29 +121,25 @@ class Prepared:
 COMPILE_MIN_IMAGES = 500
 
 
-def timecode(frame: int, fps: float) -> str:
-    """SMPTE non-drop HH:MM:SS:FF at the nearest whole frame rate."""
-    base = max(1, round(fps))
-    ff = frame % base
-    s = frame // base
-    return f"{s // 3600:02d}:{s // 60 % 60:02d}:{s % 60:02d}:{ff:02d}"
-
-
 def parse_time(text: str, fps: float) -> float:
-    """Seconds from ``12.5`` (seconds) or ``HH:MM:SS:FF`` / ``MM:SS`` timecode."""
+    """Seconds from ``12.5`` (seconds), ``HH:MM:SS:FF`` timecode (``;FF`` drop-frame, as
+    :func:`timecode` writes it) or ``MM:SS`` / ``HH:MM:SS``."""
     text = text.strip()
-    try:
-        if ":" not in text:
+    if ":" not in text and ";" not in text:
+        try:
             return float(text)
-        parts = [int(p) for p in text.split(":")]
+        except ValueError:
+            raise ShowrenderError(f"time {text!r}: expected seconds or HH:MM:SS:FF") from None
+    parts = text.replace(";", ":").split(":")
+    if len(parts) == 4:
+        return timecode_frame(text, fps) / fps
+    try:
+        nums = [int(p) for p in parts]
     except ValueError:
         raise ShowrenderError(f"time {text!r}: expected seconds or HH:MM:SS:FF") from None
-    if len(parts) == 4:
-        h, m, s, f = parts
-        return h * 3600 + m * 60 + s + f / max(1, round(fps))
-    if len(parts) in (2, 3):
-        parts = [0] * (3 - len(parts)) + parts
-        return parts[0] * 3600 + parts[1] * 60 + parts[2]
+    if len(nums) in (2, 3):
+        nums = [0] * (3 - len(nums)) + nums
+        return nums[0] * 3600 + nums[1] * 60 + nums[2]
     raise ShowrenderError(f"time {text!r}: expected seconds or HH:MM:SS:FF")
 
 
@@ -270,6 +281,11 @@ class Renderer:
         self.compression = opts.exr_compression or self.show.render.exr_compression
         self.png = self.show.render.png
         self.samples = opts.motion_samples or self.show.render.motion_samples
+        mode = opts.captions or self.show.render.caption
+        if mode not in CAPTION_MODES:
+            raise ShowrenderError(f"captions {mode!r}: expected one of {', '.join(CAPTION_MODES)}")
+        self.movie_caption = mode in ("movie", "both") if opts.caption is None else opts.caption
+        self.preview_caption = self.png and mode in ("previews", "both")
         self.light_frames = 0
         self.cache_bytes = 0
         self.compiled = False
@@ -287,24 +303,22 @@ class Renderer:
         self.compiled = problem is None
         return None if problem is None else f"torch.compile is not available ({problem}); fog is marched eagerly"
 
-    def header(self, chunk: Chunk, frame: int) -> dict:
+    def header(self, chunk: Chunk, frame: int, fingerprint: str) -> dict:
         import OpenEXR
 
         from showrender import __version__
 
         fps = self.prep.fps
-        tc = OpenEXR.TimeCode()
-        base = max(1, round(fps))
-        s = frame // base
-        # SMPTE 12M counts at most 30 frames a second: above that (48, 50, 60 fps) the
-        # count runs at 1/k of the rate and, for frame pairs, the field bit marks the second
-        k = math.ceil(base / 30)
-        tc.hours, tc.minutes, tc.seconds, tc.frame = s // 3600 % 24, s // 60 % 60, s % 60, frame % base // k
-        if k == 2:
-            tc.fieldPhase = bool(frame % base % 2)
+        tc = frame_timecode(frame, fps)
+        exr_tc = OpenEXR.TimeCode()
+        exr_tc.hours, exr_tc.minutes, exr_tc.seconds = tc.hours, tc.minutes, tc.seconds
+        exr_tc.frame, second_of_pair = tc.smpte_frame
+        exr_tc.dropFrame = tc.drop_frame
+        if second_of_pair:
+            exr_tc.fieldPhase = True
         seg = chunk.segment
         return {
-            "timeCode": tc,
+            "timeCode": exr_tc,
             "showrender:version": __version__,
             "showrender:show": self.show.name,
             "showrender:venue": self.prep.venue.name,
@@ -314,23 +328,62 @@ class Renderer:
             "showrender:frame": frame,
             "showrender:frames": f"{chunk.start}-{chunk.stop - 1}" if chunk.still else str(frame),
             "showrender:time_s": frame / fps,
-            "showrender:timecode": timecode(frame, fps),
+            "showrender:timecode": str(tc),
             "showrender:fps": float(fps),
             "showrender:fog_steps": self.steps,
             "showrender:fog_march": "compiled" if self.compiled else "eager",
             "showrender:motion_samples": 1 if chunk.still else self.samples,
             "showrender:seed": self.show.render.seed,
+            "showrender:fingerprint": fingerprint,
         }
+
+    def sample_times(self, chunk: Chunk, frame: int) -> list[float]:
+        """Show times (s) whose DMX makes ``frame``: its start, or the start of each of its
+        ``motion_samples`` equal slices of the exposure."""
+        t = frame / self.prep.fps
+        if chunk.still or self.samples == 1:
+            return [t]
+        step = self.prep.rig.exposure / self.samples
+        return [t + k * step for k in range(self.samples)]
+
+    def settings(self) -> dict:
+        """What a folder's render is (``provenance.FOLDER_KEYS``)."""
+        return {"show": self.show.name, "width": self.prep.venue.width, "height": self.prep.venue.height,
+                "scale": float(self.opts.scale), "fog_steps": self.steps, "motion_samples": self.samples}
+
+    def fingerprints(self, units: list[list[Chunk]]) -> list[str]:
+        """Each unit's fingerprint (``pipeline/provenance.py``), in one pass forward in time
+        (a streamed recording is read once more, not once per unit)."""
+        from showrender import __version__
+
+        prep, show = self.prep, self.show
+        models = prep.rig.models
+        base = {
+            "version": __version__, "settings": self.settings(), "venue": venue_stamp(prep.venue.spec),
+            "fps": prep.fps, "exposure_ev": show.exposure_ev, "fog": repr(show.fog), "seed": show.render.seed,
+            "shutter_deg": show.render.shutter_deg, "cache_dtype": str(self.dtype), "compression": self.compression,
+            "png": self.png, "preview_caption": self.preview_caption,
+            "patch": [repr(fx) for fx in show.patch],
+            "profiles": {fid: profile_stamp(m.profile) for fid, m in sorted(models.items())},
+            "media": [[m.fixture, file_stamp(m.path), m.loop, m.start_s] for m in show.media],
+        }
+        hasher = UnitHasher(base)
+        out = []
+        for unit in units:
+            chunks = [[c.segment.kind, c.segment.cue, c.segment.label, c.start, c.stop, c.live] for c in unit]
+            states = [prep.state_at(t) for c in unit for i in ([c.start] if c.still else range(c.start, c.stop))
+                      for t in self.sample_times(c, i)]
+            out.append(hasher.unit(chunks, states))
+        return out
 
     def frame_looks(self, chunk: Chunk, frame: int) -> list[Look]:
         """The looks whose mean is ``frame``: one (a hold's still, or no motion blur), or
         ``motion_samples`` equal slices of the exposure, each with the DMX at its start."""
-        rig, t = self.prep.rig, frame / self.prep.fps
-        if chunk.still or self.samples == 1:
-            return [rig.look(self.prep.state_at(t), t, name=f"f{frame}")]
+        rig, times = self.prep.rig, self.sample_times(chunk, frame)
+        if len(times) == 1:
+            return [rig.look(self.prep.state_at(times[0]), times[0], name=f"f{frame}")]
         step = rig.exposure / self.samples
-        return [rig.look(self.prep.state_at(t + k * step), t + k * step, name=f"f{frame}.{k}", exposure=step)
-                for k in range(self.samples)]
+        return [rig.look(self.prep.state_at(t), t, name=f"f{frame}.{k}", exposure=step) for k, t in enumerate(times)]
 
     def _frames(self, images, jobs):
         """The renderer's images, a frame's motion samples averaged into one."""
@@ -345,12 +398,39 @@ class Renderer:
                 img /= n
             yield img
 
-    def done(self, unit: list[Chunk]) -> bool:
-        return all((self.out / f).is_file() for c in unit for f in chunk_files(c, self.png))
+    def status(self, unit: list[Chunk], fingerprint: str) -> str:
+        """``complete`` (every file there, every EXR with ``fingerprint``), ``changed`` (an
+        EXR made by something else: another show content, venue, profile, option or
+        version), ``incomplete`` (files missing, the rest right) or ``new`` (none there)."""
+        from showrender.formats.exr import read_exr_header
 
-    def render(self, unit: list[Chunk], movie: Movie | None = None) -> int:
+        names = [n for c in unit for n in chunk_files(c, False)]
+        found = missing = 0
+        for name in names:
+            path = self.out / name
+            if not path.is_file():
+                missing += 1
+                continue
+            found += 1
+            try:
+                made_by = read_exr_header(path).get("showrender:fingerprint")
+            except (OSError, RuntimeError, ValueError):  # not an EXR we can read: not ours to trust
+                made_by = None
+            if made_by != fingerprint:
+                return "changed"
+            if self.png and not path.with_suffix(".png").is_file():
+                missing += 1
+        if found == 0:
+            return "new"
+        return "incomplete" if missing else "complete"
+
+    def render(self, unit: list[Chunk], movie: Movie | None = None, fingerprint: str = "",
+               on_image: Callable[[Chunk, int], None] | None = None) -> int:
         """Render and write one unit of chunks with one cold cache, passing each display
-        frame to ``movie``; returns the images written."""
+        frame to ``movie`` and calling ``on_image(chunk, frame)`` after each image's files;
+        returns the EXRs written. Every file of the unit is written (a file from an
+        earlier render is replaced), the PNG before the EXR: the EXR, which carries the
+        fingerprint, is the mark that the frame is complete."""
         from showrender.formats.display_image import write_png
         from showrender.formats.exr import to_half, write_exr
 
@@ -366,21 +446,27 @@ class Renderer:
             exr, png = self.out / f"{name}.exr", self.out / f"{name}.png"
             half = to_half(img)  # once, for the EXR and the display alike
             try:
-                if not exr.is_file():
-                    write_exr(exr, half, header=self.header(chunk, i), half=True, compression=self.compression)
-                    written += 1
-                rgb8 = None
-                if (self.png and not png.is_file()) or movie is not None:
-                    rgb8 = to_display(half, self.show.exposure_ev)
-                if self.png and not png.is_file():
-                    write_png(png, rgb8)
+                rgb8 = to_display(half, self.show.exposure_ev) if (self.png or movie is not None) else None
+                if self.png:
+                    write_png(png, _caption(rgb8, caption_text(chunk, i, prep.fps)) if self.preview_caption else rgb8)
+                write_exr(exr, half, header=self.header(chunk, i, fingerprint), half=True,
+                          compression=self.compression)
+                written += 1
                 if movie is not None:
                     movie.add(chunk, i, rgb8)
             except ShowrenderError as err:
                 raise ShowrenderError(f"{err} (every file already written is complete; "
                                       "free some space and rerun with --resume)") from None
+            if on_image is not None:
+                on_image(chunk, i)
         self.light_frames += cache.light_frames
         return written
+
+
+def caption_text(chunk: Chunk, frame: int, fps: float) -> str:
+    """``cue <n> <label>  HH:MM:SS:FF``, burnt into the movie and, if asked, the previews."""
+    label = f" {chunk.segment.label}" if chunk.segment.label else ""
+    return f"cue {chunk.segment.cue}{label}  {timecode(frame, fps)}"
 
 
 def _caption(rgb8: np.ndarray, text: str) -> np.ndarray:
@@ -401,12 +487,14 @@ def _caption(rgb8: np.ndarray, text: str) -> np.ndarray:
     return np.asarray(img)
 
 
-def _display_of(out: Path, name: str, exposure_ev: float) -> np.ndarray:
+def _display_of(out: Path, name: str, exposure_ev: float, from_png: bool = True) -> np.ndarray:
+    """A written frame's display pixels: from its PNG (unless the previews carry a caption)
+    or its EXR, equal to the pixels the render had in memory."""
     from showrender.formats.display_image import read_image
     from showrender.formats.exr import read_exr
 
     png = out / f"{name}.png"
-    if png.is_file():
+    if from_png and png.is_file():
         return np.round(read_image(png)[:, :, :3] * 255.0).astype(np.uint8)
     img, _ = read_exr(out / f"{name}.exr")
     return to_display(img[:, :, :3], exposure_ev)
@@ -420,10 +508,10 @@ class Movie:
     resumed render skipped, from its files (:meth:`add_from_files`).
     """
 
-    def __init__(self, prep: Prepared, out: Path, codec: str, crf: int, caption: bool):
+    def __init__(self, prep: Prepared, out: Path, codec: str, crf: int, caption: bool, png_clean: bool = True):
         from showrender.formats.video import CODECS, VideoWriter
 
-        self.prep, self.out, self.caption = prep, out, caption
+        self.prep, self.out, self.caption, self.png_clean = prep, out, caption, png_clean
         self.writer = VideoWriter(out / f"{prep.show.name}{CODECS[codec][2]}", prep.venue.width, prep.venue.height,
                                   prep.fps, codec, crf,
                                   metadata={"title": prep.show.name, "comment": "rendered by showrender"})
@@ -434,15 +522,14 @@ class Movie:
         if not self.caption:
             self.writer.write(rgb8, repeat=len(frames))
             return
-        label = f" {chunk.segment.label}" if chunk.segment.label else ""
         for i in frames:
-            self.writer.write(_caption(rgb8, f"cue {chunk.segment.cue}{label}  {timecode(i, self.prep.fps)}"))
+            self.writer.write(_caption(rgb8, caption_text(chunk, i, self.prep.fps)))
 
     def add_from_files(self, unit: list[Chunk]) -> None:
         for chunk in unit:
             for i in ([chunk.start] if chunk.still else range(chunk.start, chunk.stop)):
                 name = hold_name(chunk.segment) if chunk.still else frame_name(i)
-                self.add(chunk, i, _display_of(self.out, name, self.prep.show.exposure_ev))
+                self.add(chunk, i, _display_of(self.out, name, self.prep.show.exposure_ev, self.png_clean))
 
     def close(self) -> Path:
         return self.writer.close()
@@ -451,7 +538,7 @@ class Movie:
         self.writer.abort()
 
 
-def write_contact_sheet(prep: Prepared, chunks: list[Chunk], out: Path) -> Path | None:
+def write_contact_sheet(prep: Prepared, chunks: list[Chunk], out: Path, png_clean: bool = True) -> Path | None:
     """Every hold's still in a grid, labelled with its cue."""
     from PIL import Image, ImageDraw, ImageFont
 
@@ -472,7 +559,7 @@ def write_contact_sheet(prep: Prepared, chunks: list[Chunk], out: Path) -> Path 
     except TypeError:
         font = ImageFont.load_default()
     for n, c in enumerate(stills):
-        img = Image.fromarray(_display_of(out, hold_name(c.segment), prep.show.exposure_ev)).resize((tw, th))
+        img = Image.fromarray(_display_of(out, hold_name(c.segment), prep.show.exposure_ev, png_clean)).resize((tw, th))
         x, y = (n % cols) * tw, (n // cols) * (th + label_h)
         sheet.paste(img, (x, y))
         text = f"cue {c.segment.cue} {c.segment.label}  {timecode(c.start, prep.fps)}"
@@ -484,30 +571,132 @@ def _write_json(path: Path, doc) -> None:
     write_text_atomic(path, json.dumps(doc, indent=1) + "\n")
 
 
-def write_cue_split(prep: Prepared, out: Path) -> list[str]:
-    lines = describe_segments(prep.segments, prep.fps)
-    write_text_atomic(out / "cues.txt", "\n".join(lines) + "\n")
-    _write_json(out / "cues.json", {"fps": prep.fps, "segments": [
-        {"kind": s.kind, "cue": s.cue, "label": s.label, "start_frame": s.start, "stop_frame": s.stop,
-         "start_s": s.start / prep.fps, "stop_s": s.stop / prep.fps} for s in prep.segments]})
+def _srgb_hex(rgb) -> str:
+    """``#rrggbb`` of a linear colour's hue at full brightness (sRGB encoded), as a desk shows it."""
+    peak = max(max(rgb), 1e-12)
+    enc = [c / peak * 12.92 if c / peak <= 0.0031308 else 1.055 * (c / peak) ** (1 / 2.4) - 0.055 for c in rgb]
+    return "#" + "".join(f"{round(min(1.0, max(0.0, c)) * 255):02x}" for c in enc)
+
+
+def _aim(position, direction, field_deg: float, marks) -> dict:
+    """Where a beam goes: the marks inside its cone (nearest the axis first), and the
+    point where its axis meets the floor (z = 0), if it points down. World, Z up, metres."""
+    p, d = np.asarray(position, float), np.asarray(direction, float)
+    d = d / max(np.linalg.norm(d), 1e-12)
+    lit = []
+    half = math.radians(max(field_deg, 0.1) / 2)
+    for m in marks:
+        # a performer's middle, between the floor and the face
+        target = np.asarray(m.position, float) + np.array([0.0, 0.0, m.height / 2])
+        v = target - p
+        along = float(v @ d)
+        if along <= 0:
+            continue
+        off = float(np.linalg.norm(v - along * d))
+        if off <= along * math.tan(half) + m.radius:
+            lit.append((off, m.name))
+    floor = None
+    if d[2] < -1e-6:
+        t = -p[2] / d[2]
+        floor = [round(float(p[0] + t * d[0]), 2), round(float(p[1] + t * d[1]), 2)]
+    return {"marks": [name for _, name in sorted(lit)], "floor_m": floor}
+
+
+def cue_summary(prep: Prepared) -> list[dict]:
+    """Per cue, the state it settles in (its hold, else the end of its transition): every
+    fixture that is on, its level (0..1: dimmer x brightest emitter), colour (linear RGB,
+    and its hue as sRGB hex), zoom, gobo, pan/tilt (degrees) and where it aims."""
+    lights = {l.id: l for l in prep.venue.spec.lights}
+    marks = prep.venue.spec.marks
+    rig = prep.rig
+    chosen: dict[str, tuple[Segment, int]] = {}
+    for seg in prep.segments:
+        if seg.kind == "hold":
+            chosen[seg.cue] = (seg, seg.start)
+        elif seg.cue not in chosen:
+            chosen[seg.cue] = (seg, seg.stop - 1)
+    order = list(dict.fromkeys(seg.cue for seg in prep.segments))
+    out = []
+    for cue in order:
+        seg, frame = chosen[cue]
+        state = prep.state_at(frame / prep.fps)
+        fixtures, off = [], []
+        for fx in prep.show.patch:
+            b = rig.beam(fx.id, rig.fixture_slots(state, fx))
+            # the light that leaves the lens: an RGBW par has no dimmer, its emitters are its level
+            level = float(b.intensity) * max(float(c) for c in b.color)
+            if level <= 0 or b.shutter == "closed":
+                off.append(fx.id)
+                continue
+            entry = {"fixture": fx.id, "light": fx.light, "level": round(level, 4),
+                     "dimmer": round(float(b.intensity), 4),
+                     "color": [round(float(c), 4) for c in b.color], "color_hex": _srgb_hex(b.color),
+                     "shutter": b.shutter, "strobe_hz": b.strobe_hz if b.shutter == "strobe" else None,
+                     "zoom_deg": round(float(b.field_angle_deg), 1),
+                     "gobo": next((g.name for g in b.gobos if g.name and g.name.lower() != "open"), None),
+                     "pan_deg": round(float(b.pan_deg), 2), "tilt_deg": round(float(b.tilt_deg), 2)}
+            light = lights.get(fx.light or "")
+            entry["aim"] = _aim(light.position, b.direction, b.field_angle_deg, marks) if light else None
+            fixtures.append(entry)
+        out.append({"cue": cue, "label": seg.label, "frame": frame, "timecode": timecode(frame, prep.fps),
+                    "from": "hold" if seg.kind == "hold" else "end of transition", "on": fixtures, "off": off})
+    return out
+
+
+def describe_cues(summary: list[dict]) -> list[str]:
+    """The per-cue summary as text, one line per fixture that is on."""
+    lines = []
+    for cue in summary:
+        lines.append(f"cue {cue['cue']} {cue['label']}".rstrip() + f" ({cue['from']} at {cue['timecode']}): "
+                     f"{len(cue['on'])} on" + (f", off: {', '.join(cue['off'])}" if cue["off"] else ""))
+        for f in cue["on"]:
+            aim = f["aim"]
+            where = ""
+            if aim is not None:
+                if aim["marks"]:
+                    where = "on " + ", ".join(aim["marks"])
+                elif aim["floor_m"] is not None:
+                    where = f"floor at ({aim['floor_m'][0]:.1f}, {aim['floor_m'][1]:.1f}) m"
+                else:
+                    where = "pointing up (its axis meets no floor)"
+            level = f"{100 * f['level']:.0f} %" + (f" strobe {f['strobe_hz']:g} Hz" if f["strobe_hz"] else "")
+            gobo = f" gobo {f['gobo']}" if f["gobo"] else ""
+            lines.append(f"    {f['fixture']:<10} {level:>6}  {f['color_hex']}  zoom {f['zoom_deg']:g} deg{gobo}  "
+                         f"pan {f['pan_deg']:+.0f} tilt {f['tilt_deg']:+.0f}  {where}".rstrip())
     return lines
 
 
-def manifest(prep: Prepared, chunks: list[Chunk], out: Path, extra: dict[str, str], png: bool) -> dict:
+def write_cue_split(prep: Prepared, out: Path) -> list[str]:
+    """cues.txt and cues.json: the segments, then what each cue looks like (:func:`cue_summary`)."""
+    lines = describe_segments(prep.segments, prep.fps)
+    summary = cue_summary(prep)
+    write_text_atomic(out / "cues.txt", "\n".join(lines + ["", "What each cue looks like:"] + describe_cues(summary))
+                      + "\n")
+    _write_json(out / "cues.json", {"fps": prep.fps, "segments": [
+        {"kind": s.kind, "cue": s.cue, "label": s.label, "start_frame": s.start, "stop_frame": s.stop,
+         "start_s": s.start / prep.fps, "stop_s": s.stop / prep.fps} for s in prep.segments], "cues": summary})
+    return lines
+
+
+def manifest(prep: Prepared, chunks: list[Chunk], out: Path, extra: dict[str, str], png: bool,
+             prints: dict[int, str] | None = None) -> dict:
+    """The folder's index; ``prints``: id(chunk) -> its unit's fingerprint, given to its files."""
     files = []
     for c in chunks:
         seg = c.segment
+        fp = {} if prints is None else {"fingerprint": prints[id(c)]}
         if c.still:
             for ext in ([".exr", ".png"] if png else [".exr"]):
                 files.append({"path": hold_name(seg) + ext, "kind": "hold", "cue": seg.cue, "label": seg.label,
                               "frames": [c.start, c.stop], "time_s": c.start / prep.fps,
-                              "timecode": timecode(c.start, prep.fps), "duration_s": (c.stop - c.start) / prep.fps})
+                              "timecode": timecode(c.start, prep.fps), "duration_s": (c.stop - c.start) / prep.fps,
+                              **fp})
         else:
             for i in range(c.start, c.stop):
                 for ext in ([".exr", ".png"] if png else [".exr"]):
                     files.append({"path": frame_name(i) + ext, "kind": "live hold" if c.live else seg.kind,
                                   "cue": seg.cue, "label": seg.label, "frame": i, "time_s": i / prep.fps,
-                                  "timecode": timecode(i, prep.fps)})
+                                  "timecode": timecode(i, prep.fps), **fp})
     for kind, name in extra.items():
         files.append({"path": name, "kind": kind})
     return {
@@ -525,7 +714,7 @@ class Summary:
     frames: int
     stills: int
     transition_frames: int
-    skipped_chunks: int
+    skipped_chunks: int  # units reused by --resume (their fingerprints matched)
     images_written: int
     light_frames: int
     seconds: float
@@ -534,6 +723,79 @@ class Summary:
     peak_rss_mb: float
     cache_mb: float
     lines: list[str]
+    rendered: dict[str, int] = field(default_factory=dict)  # units rendered, by status before (new, changed, ...)
+
+
+def _hms(seconds: float) -> str:
+    s = max(0, int(round(seconds)))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+class Progress:
+    """The render's progress in the show's frames (a hold's still counts for its frames),
+    with the current cue and timecode, updated as each image is written.
+
+    On a terminal: a tqdm bar. Otherwise (a log file, a pipe, a service's journal): one
+    plain line every ``every_s`` seconds and one at the end, with frames done, the
+    rates and the time left (from the images left at this run's image rate, since a
+    hold's still covers many frames at once and a fade's frames one each).
+    """
+
+    def __init__(self, name: str, fps: float, total_frames: int, done_frames: int, total_images: int,
+                 every_s: float = 30.0, stream=None, clock: Callable[[], float] = time.monotonic,
+                 tty: bool | None = None):
+        self.name, self.fps = name, fps
+        self.total, self.done, self.images_total = total_frames, done_frames, total_images
+        self.start_done = done_frames
+        self.images = 0
+        self.every_s, self.clock = every_s, clock
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) if tty is None else tty
+        self.started = self.last = clock()
+        self.where = ""
+        self.bar = None
+        if self.tty:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total_frames, initial=done_frames, unit="frame", dynamic_ncols=True, desc=name,
+                            file=self.stream,
+                            bar_format="{desc} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} frames "
+                                       "[{elapsed}<{remaining}, {rate_fmt}] {postfix}")
+
+    def image(self, chunk: Chunk, frame: int) -> None:
+        """One image written: a hold's still (its whole hold) or one frame."""
+        frames = chunk.stop - chunk.start if chunk.still else 1
+        self.done += frames
+        self.images += 1
+        kind = "hold" if chunk.still else chunk.segment.kind
+        self.where = f"cue {chunk.segment.cue} {kind} {timecode(frame, self.fps)}"
+        if self.bar is not None:
+            self.bar.set_postfix_str(self.where, refresh=False)
+            self.bar.update(frames)
+            return
+        now = self.clock()
+        if now - self.last >= self.every_s:
+            self.last = now
+            self._line(now)
+
+    def line(self, now: float | None = None) -> str:
+        now = self.clock() if now is None else now
+        elapsed = max(now - self.started, 1e-9)
+        frames = self.done - self.start_done
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        left = (self.images_total - self.images) * elapsed / self.images if self.images else None
+        return (f"{self.name}: {self.done}/{self.total} frames ({pct:.1f} %), {frames / elapsed:.2f} frames/s "
+                f"({self.images / elapsed:.2f} images/s), {self.where or 'starting'}, {_hms(elapsed)} elapsed, "
+                + ("time left unknown" if left is None else f"{_hms(left)} left"))
+
+    def _line(self, now: float) -> None:
+        print(self.line(now), file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        else:
+            self._line(self.clock())
 
 
 def sweep_stale_temps(out: Path) -> int:
@@ -561,21 +823,32 @@ def sweep_stale_temps(out: Path) -> int:
     return gone
 
 
+def default_out(show: Show, scale: float) -> Path:
+    """``renders/<show>/``, or ``renders/<show>-draft/`` for a draft (``scale`` < 1)."""
+    return Path("renders") / (show.name if scale == 1 else f"{show.name}-draft")
+
+
 def render_show(show: Show, opts: RenderOptions, echo: Callable[[str], None] = print) -> Summary:
     """Render ``show`` as described in this module's docstring; returns the summary."""
+    from showrender import __version__
+
     started = time.perf_counter()
     prep = prepare(show, opts)
     for w in prep.warnings:
         echo(f"warning: {w}")
-    out = opts.out or Path("renders") / show.name
+    out = opts.out or default_out(show, opts.scale)
     chunks, first, last = plan_chunks(prep, opts)
     if not chunks:
         raise ShowrenderError(f"{show.path}: nothing to render in the range asked for "
                               f"(the show has {prep.frame_count} frames, {len(prep.segments)} segments)")
+    renderer = Renderer(prep, out, opts)
+    hint = f"by default {default_out(show, 1)}/ for a full render, {default_out(show, 0.5)}/ for a draft"
+    check_folder(out, renderer.settings(), hint)
     swept = sweep_stale_temps(out)
     if swept:
         echo(f"removed {swept} temp file(s) an interrupted render left in {out}")
     try:
+        write_folder(out, renderer.settings(), __version__)
         lines = write_cue_split(prep, out)
     except OSError as err:
         raise ShowrenderError(f"{out}: cannot write: {err.strerror or err}") from None
@@ -584,72 +857,82 @@ def render_show(show: Show, opts: RenderOptions, echo: Callable[[str], None] = p
          f"{sum(s.kind == 'transition' for s in prep.segments)} transitions; {prep.venue.width}x{prep.venue.height}")
     for line in lines:
         echo("  " + line)
-    renderer = Renderer(prep, out, opts)
     note = renderer.choose_march(sum(1 if c.still else c.stop - c.start for c in chunks))
     if note:
         echo(f"warning: {note}")
     units = plan_units(chunks)
-    done = [opts.resume and renderer.done(u) for u in units]
-    todo = [u for u, d in zip(units, done) if not d]
-    skipped = len(units) - len(todo)
-    images = sum(1 if c.still else c.stop - c.start for u in todo for c in u)
-    bar = None
-    if opts.progress:
-        from tqdm import tqdm
+    prints = renderer.fingerprints(units)
+    status = [renderer.status(u, f) if opts.resume else "render" for u, f in zip(units, prints)]
+    done = [st == "complete" for st in status]
+    skipped = sum(done)
+    rendered: dict[str, int] = {}
+    for st, d in zip(status, done):
+        if not d:
+            rendered[st] = rendered.get(st, 0) + 1
 
-        bar = tqdm(total=images, unit="frame", dynamic_ncols=True, desc=show.name,
-                   bar_format="{desc} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, "
-                              "{rate_fmt}] {postfix}")
+    def frames_of(unit):
+        return sum(c.stop - c.start for c in unit)
+
+    def images_of(unit):
+        return sum(1 if c.still else c.stop - c.start for c in unit)
+
+    images = sum(images_of(u) for u, d in zip(units, done) if not d)
+    progress = None
+    if opts.progress:
+        progress = Progress(show.name, prep.fps, last - first, sum(frames_of(u) for u, d in zip(units, done) if d),
+                            images, every_s=opts.progress_every)
     video = show.render.video
     stream = None
     if opts.video:
-        stream = Movie(prep, out, opts.codec or video.codec, video.crf,
-                       video.caption if opts.caption is None else opts.caption)
+        stream = Movie(prep, out, opts.codec or video.codec, video.crf, renderer.movie_caption,
+                       png_clean=not renderer.preview_caption)
     written = 0
     try:
-        for u, d in zip(units, done):
+        for u, f, d in zip(units, prints, done):
             if d:
                 if stream is not None:
                     stream.add_from_files(u)
                 continue
-            c = u[0]
-            if bar is not None:
-                bar.set_postfix_str(f"cue {c.segment.cue} {c.segment.kind} {timecode(c.start, prep.fps)}")
-            written += renderer.render(u, stream)
-            if bar is not None:
-                bar.update(sum(1 if c.still else c.stop - c.start for c in u))
+            written += renderer.render(u, stream, f, None if progress is None else progress.image)
         movie = stream.close() if stream is not None else None
     except BaseException:
         if stream is not None:
             stream.abort()
         raise
     finally:
-        if bar is not None:
-            bar.close()
-    extra = {"cue split": "cues.txt", "cue split (json)": "cues.json"}
+        if progress is not None:
+            progress.close()
+    extra = {"cue split": "cues.txt", "cue split (json)": "cues.json", "render settings": "render.json"}
     if movie is not None:
         extra["movie"] = movie.name
-    sheet = write_contact_sheet(prep, chunks, out)
+    sheet = write_contact_sheet(prep, chunks, out, png_clean=not renderer.preview_caption)
     if sheet is not None:
         extra["contact sheet"] = sheet.name
-    _write_json(out / "manifest.json", manifest(prep, chunks, out, extra, renderer.png))
+    by_chunk = {id(c): f for u, f in zip(units, prints) for c in u}
+    _write_json(out / "manifest.json", manifest(prep, chunks, out, extra, renderer.png, by_chunk))
     seconds = time.perf_counter() - started
     stills = sum(1 for c in chunks if c.still)
     moving = sum(c.stop - c.start for c in chunks if not c.still)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     summary = Summary(last - first, stills, moving, skipped, written, renderer.light_frames, seconds, out, movie, rss,
-                      renderer.cache_bytes / 1e6, [])
+                      renderer.cache_bytes / 1e6, [], rendered)
     rate = images / seconds
-    summary.lines = [
+    lines = [
         f"rendered {show.name}: frames {first}-{last - 1} ({timecode(first, prep.fps)}-{timecode(last - 1, prep.fps)}), "
         f"{stills} hold stills + {moving} transition frames"
-        + (f", {skipped} chunk(s) already complete (resume)" if skipped else ""),
+    ]
+    if opts.resume:
+        why = ", ".join(f"{n} {st}" for st, n in sorted(rendered.items()))
+        lines.append(f"  resume: {skipped} of {len(units)} unit(s) already complete (reused: every file there with "
+                     f"this render's fingerprint), {len(units) - skipped} re-rendered" + (f" ({why})" if why else ""))
+    lines += [
         f"  {written} EXR written, {renderer.light_frames} fixture contributions computed by the kernel, "
         f"{rate:.2f} images/s, {seconds:.1f} s",
         f"  memory: peak {rss:.0f} MB resident, fixture cache {summary.cache_mb:.0f} MB",
         f"  out: {out}/ (manifest.json" + (f", {movie.name}" if movie else "") + (", contact_sheet.png" if sheet else "")
         + ")",
     ]
+    summary.lines = lines
     for line in summary.lines:
         echo(line)
     return summary
