@@ -1036,10 +1036,19 @@ CACHE_SIZE = 32
 MAX_ARCHIVE_BYTES = 512 * 1024 * 1024
 
 
+def _gdtf_by_content(path: Path) -> bool:
+    """A zip holding description.xml: a GDTF under another name."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return "description.xml" in zf.namelist()
+    except (OSError, zipfile.BadZipFile, ValueError, EOFError):
+        return False
+
+
 def read(path: str | Path, **_: Any) -> FixtureProfile:
     """The fixture type in a ``.gdtf`` file (cached per path and content hash; treat it as read-only)."""
     path = Path(path)
-    if path.suffix.lower() != ".gdtf":
+    if path.suffix.lower() != ".gdtf" and not _gdtf_by_content(path):
         raise NotMine()
     try:
         size = path.stat().st_size

@@ -644,9 +644,20 @@ def _manufacturer_for(path: Path) -> str | None:
     return key.replace("-", " ").title() if key else None
 
 
+def _ofl_by_content(path: Path) -> bool:
+    """An OFL fixture under another name (the registry's signature of its first 4 KB)."""
+    from showrender.formats.registry import SIGNATURES
+
+    try:
+        with open(path, "rb") as f:
+            return SIGNATURES["ofl-json"](f.read(4096))
+    except OSError:
+        return False
+
+
 def read(path: str | Path, **_: Any) -> FixtureProfile:
     path = Path(path)
-    if path.suffix.lower() != ".json":
+    if path.suffix.lower() != ".json" and not _ofl_by_content(path):
         raise NotMine()
     if path.stat().st_size > MAX_BYTES:
         raise FormatError(path, None, f"file is larger than {MAX_BYTES // (1024 * 1024)} MiB")
