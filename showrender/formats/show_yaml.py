@@ -231,6 +231,8 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
     root = base.parent
 
     def resolve(rel: str, field: str, kind: str, must: str = "file") -> Path:
+        if "\0" in rel:  # no file system takes it; Path.resolve would raise ValueError
+            raise where.fail(field, f"expected a path, found {rel!r} (it holds a NUL byte)")
         p = Path(rel)
         full = (p if p.is_absolute() else base / p).resolve()
         if not allow_outside and not full.is_relative_to(root):

@@ -162,3 +162,10 @@ def test_patch_numbers_out_of_range(tmp_path, field, value):
     show.write_text(text)
     with pytest.raises(FormatError, match=rf"patch\[2\]\.{field}: expected 1\.\.\d+ .*found {value}"):
         read_show(show)
+
+
+def test_a_show_path_with_a_nul_byte(tmp_path):
+    show = make_project(tmp_path, "  - {cue: 1, hold: 1, levels: {dim1: {intensity: 1}}}\n")
+    show.write_text(show.read_text().replace("venue: ../venues/floor", 'venue: "../venues/fl\\0oor"'))
+    with pytest.raises(FormatError, match=r"line 3: venue: expected a path, found .*NUL byte"):
+        read_show(show)
