@@ -103,6 +103,13 @@ def _generated_seeds(work: Path) -> dict[str, list[Path]]:
     for i in range(6):
         movie.write(np.full((32, 32, 3), i * 40, np.uint8))
     out["video:mp4"] = [movie.close()]
+    prores = VideoWriter(work / "seed.mov", 32, 32, 10, codec="prores")
+    for i in range(4):
+        prores.write(np.full((32, 32, 3), i * 60, np.uint8))
+    out["video:mov"] = [prores.close()]
+    # Matroska: any container FFmpeg probes; the H.264 MP4's bytes under that name
+    shutil.copyfile(work / "seed.mp4", work / "seed.mkv")
+    out["video:mkv"] = [work / "seed.mkv"]
     return out
 
 
