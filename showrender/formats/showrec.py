@@ -80,49 +80,6 @@ def _sv(out: bytearray, v: int) -> None:
     _uv(out, (v << 1) if v >= 0 else ((-v) << 1) - 1)
 
 
-class _Cursor:
-    """Reads records of one decompressed block payload; raises ValueError
-    on anything that runs past the end."""
-
-    __slots__ = ("buf", "pos")
-
-    def __init__(self, buf: bytes):
-        self.buf = buf
-        self.pos = 0
-
-    def uv(self) -> int:
-        buf, pos, shift, v = self.buf, self.pos, 0, 0
-        while True:
-            if pos >= len(buf):
-                raise ValueError("varint runs past the end of the block")
-            b = buf[pos]
-            pos += 1
-            v |= (b & 0x7F) << shift
-            if b < 0x80:
-                break
-            shift += 7
-            if shift > 63:
-                raise ValueError("varint longer than 64 bits")
-        self.pos = pos
-        return v
-
-    def sv(self) -> int:
-        v = self.uv()
-        return (v >> 1) if not v & 1 else -((v + 1) >> 1)
-
-    def u8(self) -> int:
-        if self.pos >= len(self.buf):
-            raise ValueError("record runs past the end of the block")
-        self.pos += 1
-        return self.buf[self.pos - 1]
-
-    def take(self, n: int) -> bytes:
-        if self.pos + n > len(self.buf):
-            raise ValueError("record runs past the end of the block")
-        self.pos += n
-        return self.buf[self.pos - n : self.pos]
-
-
 # --- writing ---------------------------------------------------------------
 
 class ShowrecWriter:
@@ -694,69 +651,145 @@ class ShowrecReader:
         return tl
 
 
+def _uv_at(buf: bytes, pos: int) -> tuple[int, int]:
+    """A varint of more than one byte at ``pos``: (value, next position)."""
+    shift = v = 0
+    while True:
+        b = buf[pos]  # IndexError past the end: the caller names it
+        pos += 1
+        v |= (b & 0x7F) << shift
+        if b < 0x80:
+            return v, pos
+        shift += 7
+        if shift > 63:
+            raise ValueError("varint longer than 64 bits")
+
+
 def _decode_records(raw: bytes, records: int) -> tuple[list[Frame], list[Gap], list[Count]]:
-    cur = _Cursor(raw)
+    """The records of one decompressed block payload.
+
+    The hot loop of every pass over a recording (the render, the check,
+    ``timeline info``): varints of one byte, nearly all of them, are read
+    inline and longer ones by :func:`_uv_at`, since a method call per field
+    cost half the decode time. Anything that runs past the end of the
+    payload is a ValueError.
+    """
+    buf = raw
+    end = len(buf)
     streams: dict[int, tuple[int, int, str]] = {}
     prev: dict[int, bytes] = {}
     frames: list[Frame] = []
     gaps: list[Gap] = []
     counts: list[Count] = []
-    n = t = 0
-    while cur.pos < len(raw):
-        kind = cur.u8()
-        if kind == REC_STREAM:
-            sid = cur.uv()
-            universe = cur.uv()
-            start_code = cur.u8()
-            source = cur.take(cur.uv()).decode()
-            streams[sid] = (universe, start_code, source)
-            continue
-        n += 1
-        t += cur.sv()
-        if kind in (REC_FULL, REC_DELTA):
-            sid = cur.uv()
-            if sid not in streams:
-                raise ValueError(f"frame of undeclared stream {sid}")
-            flags = cur.u8()
-            priority = cur.u8() if flags & HAS_PRIORITY else None
-            sequence = cur.u8() if flags & HAS_SEQUENCE else None
-            if kind == REC_FULL:
-                length = cur.uv()
-                if length > MAX_SLOTS:
-                    raise ValueError(f"frame of {length} slots, at most {MAX_SLOTS}")
-                slots = cur.take(length)
+    append = frames.append
+    n = t = pos = 0
+    try:
+        while pos < end:
+            kind = buf[pos]
+            pos += 1
+            if kind == REC_STREAM:
+                sid, pos = _uv_at(buf, pos)
+                universe, pos = _uv_at(buf, pos)
+                start_code = buf[pos]
+                length, pos = _uv_at(buf, pos + 1)
+                if pos + length > end:
+                    raise IndexError
+                streams[sid] = (universe, start_code, buf[pos : pos + length].decode())
+                pos += length
+                continue
+            n += 1
+            b = buf[pos]
+            if b < 0x80:
+                v = b
+                pos += 1
             else:
-                if sid not in prev:
-                    raise ValueError(f"delta frame of stream {sid} before its first full frame")
-                runs = cur.uv()
-                if runs == 0:
-                    slots = prev[sid]
+                v, pos = _uv_at(buf, pos)
+            t += (v >> 1) if not v & 1 else -((v + 1) >> 1)
+            if kind == REC_FULL or kind == REC_DELTA:
+                sid = buf[pos]
+                if sid < 0x80:
+                    pos += 1
                 else:
-                    buf = bytearray(prev[sid])
-                    pos = 0
-                    for _ in range(runs):
-                        pos += cur.uv()
-                        length = cur.uv()
-                        if pos + length > len(buf):
-                            raise ValueError("delta run past the end of the frame")
-                        buf[pos : pos + length] = cur.take(length)
-                        pos += length
-                    slots = bytes(buf)
-            prev[sid] = slots
-            universe, start_code, source = streams[sid]
-            frames.append(Frame(t, universe, slots, start_code, source, priority, sequence))
-        elif kind == REC_GAP:
-            length = cur.uv()
-            u = cur.uv()
-            reason = cur.take(cur.uv()).decode()
-            gaps.append(Gap(t, t + length, None if u == 0 else u - 1, reason))
-        elif kind == REC_COUNT:
-            u = cur.uv()
-            k = cur.uv()
-            name = cur.take(cur.uv()).decode()
-            counts.append(Count(t, name, k, None if u == 0 else u - 1))
-        else:
-            raise ValueError(f"unknown record kind {kind}")
+                    sid, pos = _uv_at(buf, pos)
+                stream = streams.get(sid)
+                if stream is None:
+                    raise ValueError(f"frame of undeclared stream {sid}")
+                flags = buf[pos]
+                pos += 1
+                priority = sequence = None
+                if flags & HAS_PRIORITY:
+                    priority = buf[pos]
+                    pos += 1
+                if flags & HAS_SEQUENCE:
+                    sequence = buf[pos]
+                    pos += 1
+                if kind == REC_FULL:
+                    length, pos = _uv_at(buf, pos)
+                    if length > MAX_SLOTS:
+                        raise ValueError(f"frame of {length} slots, at most {MAX_SLOTS}")
+                    if pos + length > end:
+                        raise IndexError
+                    slots = buf[pos : pos + length]
+                    pos += length
+                else:
+                    last = prev.get(sid)
+                    if last is None:
+                        raise ValueError(f"delta frame of stream {sid} before its first full frame")
+                    runs = buf[pos]
+                    if runs < 0x80:
+                        pos += 1
+                    else:
+                        runs, pos = _uv_at(buf, pos)
+                    if runs == 0:
+                        slots = last
+                    else:
+                        out = bytearray(last)
+                        size = len(out)
+                        at = 0
+                        for _ in range(runs):
+                            skip = buf[pos]
+                            if skip < 0x80:
+                                pos += 1
+                            else:
+                                skip, pos = _uv_at(buf, pos)
+                            length = buf[pos]
+                            if length < 0x80:
+                                pos += 1
+                            else:
+                                length, pos = _uv_at(buf, pos)
+                            at += skip
+                            if at + length > size:
+                                raise ValueError("delta run past the end of the frame")
+                            if pos + length > end:
+                                raise IndexError
+                            out[at : at + length] = buf[pos : pos + length]
+                            pos += length
+                            at += length
+                        slots = bytes(out)
+                prev[sid] = slots
+                append(Frame(t, stream[0], slots, stream[1], stream[2], priority, sequence))
+            elif kind == REC_GAP:
+                length, pos = _uv_at(buf, pos)
+                u, pos = _uv_at(buf, pos)
+                size, pos = _uv_at(buf, pos)
+                if pos + size > end:
+                    raise IndexError
+                reason = buf[pos : pos + size].decode()
+                pos += size
+                gaps.append(Gap(t, t + length, None if u == 0 else u - 1, reason))
+            elif kind == REC_COUNT:
+                u, pos = _uv_at(buf, pos)
+                k, pos = _uv_at(buf, pos)
+                size, pos = _uv_at(buf, pos)
+                if pos + size > end:
+                    raise IndexError
+                name = buf[pos : pos + size].decode()
+                pos += size
+                counts.append(Count(t, name, k, None if u == 0 else u - 1))
+            else:
+                raise ValueError(f"unknown record kind {kind}")
+    except IndexError:
+        raise ValueError("record runs past the end of the block") from None
     if n != records:
         raise ValueError(f"header says {records} records, found {n}")
     return frames, gaps, counts

@@ -136,28 +136,29 @@ def merge_state(frames: Iterable[Frame], t_us: int) -> DmxState:
     """
     latest: dict[tuple[int, str], Frame] = {}
     for f in frames:
-        if f.is_levels and f.t_us <= t_us:
+        if f.start_code == LEVEL_START_CODE and f.t_us <= t_us:
             latest[(f.universe, f.source)] = f
     by_universe: dict[int, list[Frame]] = {}
-    for (u, _), f in latest.items():
-        alive = f.priority is None or t_us - f.t_us <= SACN_SOURCE_TIMEOUT_US
-        if alive:
-            by_universe.setdefault(u, []).append(f)
+    for f in latest.values():
+        if f.priority is None or t_us - f.t_us <= SACN_SOURCE_TIMEOUT_US:
+            fs = by_universe.get(f.universe)
+            if fs is None:
+                by_universe[f.universe] = [f]
+            else:
+                fs.append(f)
     levels: dict[int, bytes] = {}
     winner: dict[int, str] = {}
     for u, fs in by_universe.items():
+        if len(fs) == 1:  # one source, the common case: called once per rendered frame
+            levels[u], winner[u] = fs[0].slots, fs[0].source
+            continue
         top = max(100 if f.priority is None else f.priority for f in fs)
         best = [f for f in fs if (100 if f.priority is None else f.priority) == top]
         if len(best) == 1:
             levels[u], winner[u] = best[0].slots, best[0].source
             continue
         n = max(len(f.slots) for f in best)
-        merged = bytearray(n)
-        for f in best:
-            for i, v in enumerate(f.slots):
-                if v > merged[i]:
-                    merged[i] = v
-        levels[u] = bytes(merged)
+        levels[u] = bytes(map(max, *(f.slots.ljust(n, b"\0") for f in best)))  # HTP per slot
         winner[u] = "+".join(sorted(f.source for f in best))
     return DmxState(t_us, levels, winner)
 

@@ -27,7 +27,6 @@ are transitions.
 
 from __future__ import annotations
 
-import heapq
 import math
 from bisect import bisect_right
 from dataclasses import fields
@@ -321,29 +320,10 @@ class TimelineSampler:
 
 
 def time_ordered(reader, gaps: list | None = None) -> Iterator[Frame]:
-    """Every frame of a ``.showrec`` in time order, decoding blocks lazily
-    (and each block's gap markers into ``gaps``, when given, as it is decoded).
-
-    Stamps may go back a little (an imported capture's packets out of
-    order), even across blocks: a block is decoded once the merge reaches
-    its first stamp, and frames wait in a heap until no undecoded block can
-    hold an earlier one. Memory: the blocks overlapping the current time.
-    """
-    blocks = sorted(reader.blocks, key=lambda b: b.first_us)
-    heap: list[tuple[int, int, Frame]] = []
-    order = 0
-    k = 0
-    while k < len(blocks) or heap:
-        while k < len(blocks) and (not heap or blocks[k].first_us <= heap[0][0]):
-            frames, block_gaps, _ = reader.read_block(blocks[k])
-            if gaps is not None:
-                gaps.extend(block_gaps)
-            for f in frames:
-                heapq.heappush(heap, (f.t_us, order, f))
-                order += 1
-            k += 1
-        if heap:
-            yield heapq.heappop(heap)[2]
+    """Every frame of a ``.showrec`` in time order, decoding blocks lazily (and each
+    block's gap markers into ``gaps``, when given): ``ShowrecReader.iter_time_ordered``,
+    the one implementation, which ``timeline info`` streams through too."""
+    return reader.iter_time_ordered(gaps)
 
 
 def _last_level_frames(reader) -> list[Frame]:

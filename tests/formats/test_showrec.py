@@ -219,3 +219,21 @@ def test_registered_for_timelines():
     fmt = registry("timeline").get("showrec")
     assert fmt.read is read_showrec and fmt.write is write_showrec
     assert showrec.FORMAT is fmt
+
+
+def test_merged_state_follows_e131_priority_htp_and_timeout(tmp_path):
+    frames = [
+        Frame(0, 1, bytes([10, 200, 5]), source="artnet:a"),
+        Frame(10, 1, bytes([50, 20]), source="artnet:b"),               # equal priority, shorter: HTP per slot
+        Frame(20, 2, bytes([1, 2]), source="sacn:low", priority=50),
+        Frame(30, 2, bytes([9]), source="sacn:high", priority=150),     # the highest priority wins alone
+        Frame(40, 3, bytes([7]), source="desk", start_code=0xCC),       # RDM: never levels
+    ]
+    path = tmp_path / "m.showrec"
+    write_showrec(Timeline(frames=frames), path)
+    with ShowrecReader(path) as r:
+        state = r.state_at(1_000)
+        assert state.levels == {1: bytes([50, 200, 5]), 2: bytes([9])}
+        assert state.winner == {1: "artnet:a+artnet:b", 2: "sacn:high"}
+        late = r.state_at(30 + 2_600_000)  # both sACN sources silent for more than 2.5 s
+        assert late.levels == {1: bytes([50, 200, 5])}
