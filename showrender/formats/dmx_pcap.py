@@ -28,7 +28,7 @@ import dpkt
 
 from showrender.errors import FormatError, NotMine
 from showrender.formats.registry import Format, registry
-from showrender.formats.timeline_limits import over_limit, timeline_limit
+from showrender.formats.limits import limit, over
 from showrender.model.timeline import Count, Frame, Timeline
 from showrender.protocols import artnet, sacn
 from showrender.protocols.sequence import ArtSyncGate, SequenceTracker
@@ -60,7 +60,7 @@ class _BoundedFile:
     def __init__(self, f, size: int):
         self._f = f
         self._size = size
-        self._limit = timeline_limit("max_capture_record_bytes")
+        self._limit = limit("max_capture_record_bytes")
         self.name = getattr(f, "name", "<capture>")
 
     def read(self, n: int = -1) -> bytes:
@@ -300,11 +300,11 @@ def read_dmx_pcap(path: str | Path, **_: object) -> Timeline:
             raise FormatError(path, err.field, err.detail) from None
         except _BadLength as bad:
             what = f"the record after packet {n}" if n else "the first record"
-            offset, _, left, over = bad.args
+            offset, _, left, too_long = bad.args
             # A length past the end with packets read is a capture cut short
             # (killed tcpdump, full disk): keep what came before, say so.
             # Anything else is damage: never a silent "0 frames".
-            if over or n == 0:
+            if too_long or n == 0:
                 raise FormatError(path, f"offset {offset}", _bad_length(bad, what)) from None
             imp.warn(f"capture ends inside {what}: {_bad_length(bad, 'it')}; read up to there")
         except (ValueError, dpkt.UnpackError, dpkt.NeedData, struct.error) as err:
@@ -315,9 +315,9 @@ def read_dmx_pcap(path: str | Path, **_: object) -> Timeline:
 
 
 def _bad_length(bad: _BadLength, what: str) -> str:
-    offset, asked, left, over = bad.args
-    if over:
-        return f"{what} at offset {offset}: " + over_limit("max_capture_record_bytes", asked)
+    offset, asked, left, too_long = bad.args
+    if too_long:
+        return f"{what} at offset {offset}: " + over("max_capture_record_bytes", f"a length of {asked:,} bytes")
     if asked is None or asked < 0:
         return f"{what} at offset {offset}: its length field is negative or too small"
     return f"{what} at offset {offset} claims {asked:,} bytes, but only {left:,} are left in the file"

@@ -61,6 +61,11 @@ _define("max_image_pixels", 8192 * 8192, "pixels", "width x height of one image 
 _define("max_show_seconds", 24 * 3600, "seconds", "length of a cue list, every hold, fade and follow added")
 _define("max_show_frames", 24 * 3600 * 30, "frames", "frames of a show (length x fps): 24 h at 30 fps")
 _define("max_media_frames", 1_000_000, "frames", "frames of a projector's movie")
+# the timeline readers (formats/dmx_pcap.py, formats/showrec.py; docs/timeline.md):
+# libpcap's largest snap length is 256 KiB, the .showrec writer closes blocks at 256 KiB
+_define("max_capture_record_bytes", 1 << 20, "bytes", "one pcap record or pcapng block of a capture")
+_define("max_showrec_block_bytes", 64 << 20, "bytes", "one .showrec block, decompressed")
+_define("max_showrec_meta_bytes", 1 << 20, "bytes", "the metadata of a .showrec header")
 
 
 def limit(name: str) -> int:

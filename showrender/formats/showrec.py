@@ -27,7 +27,7 @@ from typing import Iterable, Iterator
 from showrender.errors import FormatError, NotMine
 from showrender.formats.atomic import remove_quietly, temp_path
 from showrender.formats.registry import Format, registry
-from showrender.formats.timeline_limits import over_limit, timeline_limit
+from showrender.formats.limits import limit, over
 from showrender.model.timeline import (
     MAX_SLOTS,
     SACN_SOURCE_TIMEOUT_US,
@@ -388,8 +388,8 @@ class ShowrecReader:
         if meta_len > self._size - FILE_HEAD.size - CRC.size:
             raise self._error("header.meta", f"metadata of {meta_len:,} bytes runs past the end of the "
                               f"{self._size:,}-byte file")
-        if meta_len > timeline_limit("max_showrec_meta_bytes"):
-            raise self._error("header.meta", over_limit("max_showrec_meta_bytes", meta_len))
+        if meta_len > limit("max_showrec_meta_bytes"):
+            raise self._error("header.meta", over("max_showrec_meta_bytes", f"metadata of {meta_len:,} bytes"))
         meta_bytes = f.read(meta_len)
         crc = f.read(4)
         if len(meta_bytes) < meta_len or len(crc) < 4:
@@ -541,8 +541,8 @@ class ShowrecReader:
             self.warnings.append(f"{self.path}: {where}: payload of {stored:,} bytes runs past the end "
                                  f"of the file, block skipped")
             return [], [], []
-        if raw_len > timeline_limit("max_showrec_block_bytes"):
-            raise self._error(where, over_limit("max_showrec_block_bytes", raw_len))
+        if raw_len > limit("max_showrec_block_bytes"):
+            raise self._error(where, over("max_showrec_block_bytes", f"a block of {raw_len:,} bytes decompressed"))
         payload = f.read(stored)
         if zlib.crc32(payload) != crc:
             self.warnings.append(f"{self.path}: {where}: checksum does not match, block skipped")

@@ -119,7 +119,8 @@ def test_block_declaring_a_huge_raw_length_names_the_limit(tmp_path, monkeypatch
     with pytest.raises(FormatError) as err:
         read_showrec(path)
     msg = one_line(err.value)
-    assert "over the limit of 67,108,864 bytes" in msg and "SHOWREC_BLOCK_BYTES" in msg.upper()
+    assert "a block of 3,221,225,472 bytes decompressed" in msg
+    assert "beyond the limit max_showrec_block_bytes = 67108864 bytes" in msg
     assert "SHOWRENDER_MAX_SHOWREC_BLOCK_BYTES" in msg
 
 
@@ -188,7 +189,7 @@ def test_pcap_record_over_the_limit_but_inside_the_file(tmp_path, monkeypatch):
     with pytest.raises(FormatError) as err:
         read_dmx_pcap(path)
     msg = one_line(err.value)
-    assert "over the limit of 32 bytes" in msg and "SHOWRENDER_MAX_CAPTURE_RECORD_BYTES" in msg
+    assert "beyond the limit max_capture_record_bytes = 32 bytes" in msg and "SHOWRENDER_MAX_CAPTURE_RECORD_BYTES" in msg
 
 
 def test_pcap_cut_in_a_later_record_keeps_the_packets_before(tmp_path):
