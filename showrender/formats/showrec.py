@@ -610,6 +610,18 @@ class ShowrecReader:
         overlap the current time.
         """
         blocks = sorted(self.blocks, key=lambda b: b.first_us)
+        if all(a.last_us <= b.first_us for a, b in zip(blocks, blocks[1:])):
+            # blocks that do not overlap in time (every file written whole, and a
+            # live recording but for ArtSync's held frames): block by block, no heap
+            for info in blocks:
+                frames, block_gaps, block_counts = self.read_block(info)
+                if gaps is not None:
+                    gaps.extend(block_gaps)
+                if counts is not None:
+                    counts.extend(block_counts)
+                frames.sort(key=_frame_time)  # stable: arrival order for equal stamps
+                yield from frames
+            return
         heap: list[tuple[int, int, Frame]] = []
         order = k = 0
         while k < len(blocks) or heap:
@@ -649,6 +661,10 @@ class ShowrecReader:
         tl.frames.sort(key=lambda fr: fr.t_us)
         tl.warnings = list(self.warnings)
         return tl
+
+
+def _frame_time(f: Frame) -> int:
+    return f.t_us
 
 
 def _uv_at(buf: bytes, pos: int) -> tuple[int, int]:
