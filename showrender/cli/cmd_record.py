@@ -100,7 +100,10 @@ def cli(out, ports, port_universe, changes_only, artnet, sacn, bind, universe_sp
     live = sys.stderr.isatty()
 
     def show(line: str) -> None:
-        click.echo("\r" + line + "\x1b[K", nl=False, err=True)
+        try:
+            click.echo("\r" + line + "\x1b[K", nl=False, err=True)
+        except OSError:
+            pass  # the terminal went away (SIGHUP follows): recording goes on to a clean stop
 
     signalled: list[str] = []
     previous = {}
@@ -112,11 +115,14 @@ def cli(out, ports, port_universe, changes_only, artnet, sacn, bind, universe_sp
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    if live:
-        click.echo("", err=True)
     size = out.stat().st_size if out.exists() else 0
-    for line in summary(recorder.stats, out, size, reason):
-        click.echo(line)
+    try:
+        if live:
+            click.echo("", err=True)
+        for line in summary(recorder.stats, out, size, reason):
+            click.echo(line)
+    except OSError:
+        pass  # no terminal left to print to after SIGHUP; the file is closed all the same
     if recorder.write_error is not None:
         raise ShowrenderError(_cannot_write(out, recorder.write_error)
                               + f"; the file keeps the {size} bytes written before (timeline info reads them)")
