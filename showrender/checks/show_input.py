@@ -21,40 +21,40 @@ from showrender.model.timeline import Frame, Timeline
 
 
 def checks_config(show: Show, marks: set[str] | None = None) -> ChecksConfig:
-    """The show file's ``checks:`` section, read again raw (the show reader keeps only part of it)."""
-    from showrender.formats.show_yaml import _Where, load_yaml
+    """The show file's ``checks:`` section as a ChecksConfig, validated here and only here;
+    errors name the line the show reader kept. ``marks``: the mark names a requirement
+    may name (default: the show's venue's)."""
+    from showrender.errors import FormatError
+    from showrender.formats.yaml_fields import located
 
-    data, lines = load_yaml(show.path)
-    where = _Where(show.path, lines)
-    raw = data.get("checks") if isinstance(data, dict) else None
+    if marks is None:
+        marks = {m.name for m in show.marks}
     try:
-        return parse_checks(raw, str(show.path), marks)
-    except Exception as err:  # add the line number the loader knows
-        from showrender.errors import FormatError
-
-        if isinstance(err, FormatError) and err.field:
-            raise FormatError(show.path, where(err.field), err.detail) from None
+        return parse_checks(show.checks.data, str(show.path), marks)
+    except FormatError as err:
+        if err.field:
+            raise FormatError(show.path, located(show.checks.lines, err.field), err.detail) from None
         raise
 
 
 def resolve_in_venue(show: Show, venue: Path) -> Show:
     """The show moved to another venue: ``aim`` marks re-solved at that venue's marks."""
-    from showrender.formats.show_yaml import _marks
+    from showrender.errors import ShowrenderError
+    from showrender.formats.venue_json import read_venue_json
 
-    marks = _marks(venue)
+    spec = read_venue_json(venue)
+    marks = {m.name: m.position for m in spec.marks}
     cues = []
     for cue in show.cues:
         levels = {}
         for fid, lv in cue.levels.items():
             if lv.aim_mark is not None:
                 if lv.aim_mark not in marks:
-                    from showrender.errors import ShowrenderError
-
                     raise ShowrenderError(f"{venue}: no mark {lv.aim_mark!r}, which cue {cue.number_text} aims {fid} at")
                 lv = dataclasses.replace(lv, aim=marks[lv.aim_mark])
             levels[fid] = lv
         cues.append(dataclasses.replace(cue, levels=levels))
-    return dataclasses.replace(show, venue=venue, cues=tuple(cues))
+    return dataclasses.replace(show, venue=venue, marks=spec.marks, cues=tuple(cues))
 
 
 def cue_spans(segments) -> list[CueSpan]:
@@ -125,7 +125,7 @@ def load_for_check(show_path: Path, venue: Path | None = None):
     if venue is not None:
         show = resolve_in_venue(show, Path(venue).resolve())
     prep = prepare(show, RenderOptions(progress=False))
-    config = checks_config(show, {m.name for m in prep.venue.spec.marks})
+    config = checks_config(show)
     states, timeline = show_states(prep)
     return show, prep, states, timeline, config
 

@@ -22,7 +22,8 @@ def check(show: str) -> None:
     from pathlib import Path
 
     from showrender.errors import ShowrenderError
-    from showrender.formats.show_patch import read_show_patch, venue_light_positions
+    from showrender.formats.show_patch import read_show_patch
+    from showrender.formats.venue_json import read_venue_json
     from showrender.model.patch import check_patch
     from showrender.profiles import load_profile
 
@@ -46,7 +47,7 @@ def check(show: str) -> None:
             errors[fx.id] = f"unknown mode {fx.mode!r} of {fx.profile} (modes: {', '.join(prof.mode_names())})"
     lights = None
     if venue is not None:
-        lights = set(venue_light_positions(venue))
+        lights = {light.id for light in read_venue_json(venue).lights}
     problems = check_patch(fixtures, footprints, errors, lights)
     for w in warnings:
         click.echo(f"{show}: {w}", err=True)

@@ -29,7 +29,10 @@ def _load(show: Path, allow_outside: bool):
 @_ALLOW
 def check(show: Path, allow_outside: bool) -> None:
     """Validate SHOW: schema, paths, patch, venue, profiles, cue timing. Exit 2 on the first problem."""
+    from showrender.checks.show_input import checks_config
+
     loaded, prep = _load(show, allow_outside)
+    checks_config(loaded)  # the checks: section too, by the checks' own validator
     for w in prep.warnings:
         click.echo(f"warning: {w}")
     source = f"{len(loaded.cues)} cues" if loaded.cues else f"timeline {loaded.timeline.name}"
@@ -109,7 +112,7 @@ def import_qxw(workspace: Path, out: Path, venue: Path, chaser, folders, lights,
     from showrender.errors import FormatError, NotMine
     from showrender.formats.atomic import write_text_atomic
     from showrender.formats.qlc_qxw import read_workspace
-    from showrender.formats.show_patch import venue_light_positions
+    from showrender.formats.venue_json import read_venue_json
     from showrender.pipeline.qxw_import import pick_chaser, workspace_show
 
     try:
@@ -117,7 +120,7 @@ def import_qxw(workspace: Path, out: Path, venue: Path, chaser, folders, lights,
     except NotMine:
         raise FormatError(workspace, None, "not a QLC+ workspace (no <Workspace> element in its first 4 KB)") from None
     dirs = list(folders) or [workspace.resolve().parent.parent / "fixtures"]
-    ids = [i.strip() for i in lights.split(",")] if lights else list(venue_light_positions(venue))
+    ids = [i.strip() for i in lights.split(",")] if lights else [light.id for light in read_venue_json(venue).lights]
     text, warnings = workspace_show(ws, out.resolve(), venue.resolve(), chaser, [d.resolve() for d in dirs], ids, fps)
     write_text_atomic(out, text)
     for w in warnings:

@@ -241,6 +241,18 @@ def check_yaml(text: str, path: str | Path | None = None) -> None:
         raise FormatError(path, where, f"invalid YAML: {getattr(err, 'problem', None) or err}") from None
 
 
+def _compose_and_construct(text: str) -> tuple[Any, Any]:
+    """The node tree (for the lines) and the data built from that same tree: the text is
+    parsed once, not once for the nodes and again for the data (a long show file's
+    read was almost all parsing: docs/show.md, Figures)."""
+    loader = _yaml_loader()(text)
+    try:
+        node = loader.get_single_node()
+        return node, None if node is None else loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def parse_yaml(text: str, path: str | Path | None = None, nodes: bool = False) -> Any:
     """YAML text to Python objects (safe loader) with every limit applied.
 
@@ -251,8 +263,10 @@ def parse_yaml(text: str, path: str | Path | None = None, nodes: bool = False) -
 
     check_yaml(text, path)
     try:
-        node = yaml.compose(text, Loader=_yaml_loader()) if nodes else None
-        data = yaml.load(text, Loader=_yaml_loader())
+        if nodes:
+            node, data = _compose_and_construct(text)
+        else:
+            node, data = None, yaml.load(text, Loader=_yaml_loader())
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else None

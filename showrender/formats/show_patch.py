@@ -1,9 +1,11 @@
 """The ``patch:`` and ``venue:`` sections of a show file (YAML, FORMATS.md "Show file").
 
 Only these two sections are read here; the rest of the show schema is the
-show reader's. Errors name the file, the line and the field
-(``patch[2].address``). The venue's light ids come straight from its
-``venue.json`` so a patch can be checked without loading passes.
+show reader's, which hands its parsed file to :func:`patch_from_doc` (a
+show file is parsed once). Errors name the file, the line and the field
+(``patch[2].address``). The venue's light ids come from the one reader of
+``venue.json`` (:func:`showrender.formats.venue_json.read_venue_json`),
+which loads no passes, so a patch can be checked without them.
 """
 
 from __future__ import annotations
@@ -12,8 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from showrender.errors import FormatError
-from showrender.formats.limits import parse_json
-from showrender.formats.yaml_fields import load_yaml
+from showrender.formats.yaml_fields import load_yaml, located
 from showrender.model.patch import MOUNTINGS, Mounting, PatchedFixture
 
 MAX_UNIVERSE = 63999  # sACN's highest universe; Art-Net's 32,768 port addresses fit below it
@@ -24,12 +25,17 @@ def read_show_patch(path: str | Path) -> tuple[list[PatchedFixture], Path | None
     """The patch entries, the venue folder (or None) and a field -> line map."""
     path = Path(path)
     data, lines = load_yaml(path, "show file")
+    fixtures, venue = patch_from_doc(data, lines, path)
+    return fixtures, venue, lines
+
+
+def patch_from_doc(data: Any, lines: dict[str, int], path: Path) -> tuple[list[PatchedFixture], Path | None]:
+    """The patch entries and the venue folder (or None) of a parsed show file ``path``."""
     if not isinstance(data, dict):
         raise FormatError(path, None, "expected a YAML mapping (showrender: 1, venue: ..., patch: [...])")
 
     def fail(field: str, msg: str):
-        line = lines.get(field)
-        raise FormatError(path, f"line {line}: {field}" if line else field, msg)
+        raise FormatError(path, located(lines, field), msg)
 
     venue = None
     if "venue" in data:
@@ -80,7 +86,7 @@ def read_show_patch(path: str | Path) -> tuple[list[PatchedFixture], Path | None
         out.append(PatchedFixture(id=str(fid), profile=profile, universe=e["universe"], address=e["address"],
                                   light=light, mode=None if mode is None else str(mode), mounting=mounting,
                                   output_cd=None if cd is None else float(cd), dimmer_curve=curve))
-    return out, venue, lines
+    return out, venue
 
 
 def _mounting(value: Any, where: str, fail) -> Mounting:
@@ -102,25 +108,3 @@ def _mounting(value: Any, where: str, fail) -> Mounting:
         return Mounting(kind, tuple(float(v) for v in rot))
     fail(where, f"expected hanging, standing or {{rotation_deg: [x, y, z]}}, found {value!r}")
     raise AssertionError
-
-
-def venue_light_positions(venue: Path) -> dict[str, tuple[float, float, float]]:
-    """Light id -> position from ``venue.json`` in a venue folder (or the file itself)."""
-    path = venue / "venue.json" if venue.is_dir() else venue
-    if not path.is_file():
-        raise FormatError(path, None, "no venue.json to check light ids against")
-    try:
-        data = parse_json(path.read_text(encoding="utf-8"), path)  # nesting and integer digits bounded
-    except (ValueError, UnicodeDecodeError) as err:
-        raise FormatError(path, None, f"invalid JSON: {err}") from None
-    lights = data.get("lights") if isinstance(data, dict) else None
-    if not isinstance(lights, list):
-        raise FormatError(path, "lights", "expected a list of lights")
-    out = {}
-    for i, light in enumerate(lights):
-        if not isinstance(light, dict) or not isinstance(light.get("id"), str):
-            raise FormatError(path, f"lights[{i}].id", "expected a light id")
-        pos = light.get("position")
-        ok = isinstance(pos, list) and len(pos) == 3 and all(isinstance(v, (int, float)) for v in pos)
-        out[light["id"]] = tuple(float(v) for v in pos) if ok else (0.0, 0.0, 0.0)
-    return out

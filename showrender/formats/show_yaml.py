@@ -5,7 +5,9 @@ line numbers; the plain data is validated by a pydantic schema (strict
 types, unknown fields refused); every error is raised as one
 :class:`FormatError` naming the file, the line and the field
 (``cues/demo.yaml: line 31: cues[3].levels.spot9: ...``). The ``patch:``
-section goes through :mod:`.show_patch`, the one reader of patches.
+section goes through :mod:`.show_patch`, the one reader of patches; the
+``checks:`` section is kept as written, with its lines, for the checks'
+own validator (one validator per section: docs/checks.md).
 
 Paths are relative to the show file and must stay inside the show's folder
 tree: the folder holding the show file's folder (a show lives in a
@@ -24,10 +26,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from showrender.errors import FormatError, NotMine
 from showrender.formats.limits import check_show_length
 from showrender.formats.registry import Format, registry
-from showrender.formats.yaml_fields import load_yaml as _load_yaml
+from showrender.formats.show_patch import patch_from_doc
+from showrender.formats.venue_json import read_venue_json
+from showrender.formats.yaml_fields import load_yaml, located
 from showrender.model.look import Fog
 from showrender.model.show import (
-    Cue, Effect, FixtureLevels, MarkCheck, MediaSpec, RenderSettings, Show, VideoSettings,
+    Cue, Effect, FixtureLevels, MediaSpec, RenderSettings, Section, Show, VideoSettings,
 )
 
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -113,26 +117,6 @@ class RenderDoc(_Model):
     caption: Literal["movie", "previews", "both", "none"] | None = None
 
 
-class _ChecksModel(BaseModel):
-    # The checks' own settings (docs/checks.md) are validated by showrender.checks.config.
-    model_config = ConfigDict(extra="allow", strict=True)
-
-
-class MarkCheckDoc(_ChecksModel):
-    mark: str
-    min_lux: NonNeg
-    cues: list[Union[int, float, str]] = Field(default_factory=list)
-
-
-class OverexposureDoc(_ChecksModel):
-    max_clipped_fraction: Fraction = 0.02
-
-
-class ChecksDoc(_ChecksModel):
-    marks: list[MarkCheckDoc] = Field(default_factory=list)
-    overexposure: OverexposureDoc | None = None
-
-
 class ShowDoc(_Model):
     showrender: Literal[1]
     name: Annotated[str, Field(min_length=1)]
@@ -145,7 +129,7 @@ class ShowDoc(_Model):
     cues: list[CueDoc] | None = None
     media: dict[str, MediaDoc] = Field(default_factory=dict)
     render: RenderDoc = Field(default_factory=RenderDoc)
-    checks: ChecksDoc | None = None
+    checks: Any = None  # the checks' own section: kept as written for parse_checks (docs/checks.md)
     notes: Any = None
 
     @field_validator("name")
@@ -156,29 +140,14 @@ class ShowDoc(_Model):
         return v
 
 
-# -- YAML with line numbers -------------------------------------------------------
-
-
-def load_yaml(path: Path) -> tuple[Any, dict[str, int]]:
-    """The parsed show file and a field path -> line map (1-based lines)."""
-    return _load_yaml(path, "show file")
-
-
 class _Where:
-    """Turns a field path into ``line N: field`` for messages."""
+    """Errors of one show file, located at the line of their field."""
 
     def __init__(self, path: Path, lines: dict[str, int]):
         self.path, self.lines = path, lines
 
-    def __call__(self, field: str) -> str:
-        probe = field
-        while probe and probe not in self.lines:
-            probe = probe.rsplit(".", 1)[0] if "." in probe else probe.rsplit("[", 1)[0] if "[" in probe else ""
-        line = self.lines.get(probe)
-        return f"line {line}: {field}" if line else field
-
     def fail(self, field: str, message: str) -> FormatError:
-        return FormatError(self.path, self(field), message)
+        return FormatError(self.path, located(self.lines, field), message)
 
 
 def _loc_path(loc: tuple, data: Any) -> str:
@@ -209,11 +178,15 @@ def _describe(err: dict) -> str:
 
 
 def read_show(path: str | Path, allow_outside: bool = False) -> Show:
-    """Read and validate a show file; every path made absolute and checked."""
-    from showrender.formats.show_patch import read_show_patch, venue_light_positions
+    """Read and validate a show file; every path made absolute and checked.
 
+    The file is parsed once (the patch section goes to :func:`patch_from_doc`) and the
+    venue's ``venue.json`` read once, by its one reader (no passes loaded): its light
+    ids check the patch, its marks resolve ``aim`` and are kept on the show for the
+    checks, with the ``checks:`` section as written and its lines.
+    """
     path = Path(path)
-    data, lines = load_yaml(path)
+    data, lines = load_yaml(path, "show file")
     where = _Where(path, lines)
     if not isinstance(data, dict):
         raise FormatError(path, None, "expected a YAML mapping (showrender: 1, name: ..., venue: ..., patch: [...])")
@@ -249,21 +222,23 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
     if (doc.timeline is None) == (doc.cues is None):
         raise where.fail("cues" if doc.cues is not None else "timeline",
                          "give either a recorded timeline: or a programmed cues: list, exactly one")
-    fixtures, _, _ = read_show_patch(path)
+    fixtures, _ = patch_from_doc(data, lines, path)
     ids = [fx.id for fx in fixtures]
     from showrender.profiles import builtin_path
 
     for i, fx in enumerate(fixtures):
         if builtin_path(fx.profile) is None and fx.profile.lower().endswith((".json", ".gdtf", ".qxf")):
             resolve(fx.profile, f"patch[{i}].profile", "profile file")
-    lights = venue_light_positions(venue)
-    marks = _marks(venue)
+    spec = read_venue_json(venue)
+    lights = {light.id for light in spec.lights}
+    marks = {m.name: m.position for m in spec.marks}
     warnings: list[str] = []
     cues: list[Cue] = []
+    known = set(ids)
     for i, c in enumerate(doc.cues or []):
-        cues.append(_cue(c, i, data["cues"][i], where, set(ids), marks, cues))
+        cues.append(_cue(c, i, data["cues"][i], where, known, marks, cues))
     _check_follow(cues, where)
-    check_show_length(cues, doc.fps, path, where("cues"))
+    check_show_length(cues, doc.fps, path, located(lines, "cues"))
     timeline = resolve(doc.timeline, "timeline", "timeline file") if doc.timeline else None
     media = []
     for fid, m in doc.media.items():
@@ -288,30 +263,15 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
         chunk_frames=r.chunk_frames, cache_dtype=r.cache_dtype, motion_samples=r.motion_samples,
         caption=caption,
     )
-    checks = doc.checks or ChecksDoc()
-    for i, mc in enumerate(checks.marks):
-        if mc.mark not in marks:
-            raise where.fail(f"checks.marks[{i}].mark", f"no mark {mc.mark!r} in the venue (marks: {', '.join(marks)})")
+    checks = Section(data.get("checks"), {k: v for k, v in lines.items() if k == "checks" or k.startswith("checks.")})
     return Show(
         path=path.resolve(), name=doc.name, venue=venue, fps=float(doc.fps), patch=tuple(fixtures),
         exposure_ev=doc.exposure_ev,
         fog=None if doc.fog is None else Fog(doc.fog.density, doc.fog.albedo, doc.fog.anisotropy),
         cues=tuple(cues), timeline=timeline, media=tuple(media), render=render,
-        mark_checks=tuple(MarkCheck(m.mark, m.min_lux, tuple(_num_text(c) for c in m.cues)) for m in checks.marks),
-        max_clipped_fraction=checks.overexposure.max_clipped_fraction if checks.overexposure else None,
+        marks=spec.marks, checks=checks,
         warnings=tuple(warnings),
     )
-
-
-def _marks(venue: Path) -> dict[str, tuple[float, float, float]]:
-    from showrender.formats.limits import load_json_file
-
-    doc = load_json_file(venue / "venue.json")
-    out = {}
-    for m in doc.get("marks", []) if isinstance(doc, dict) else []:
-        if isinstance(m, dict) and isinstance(m.get("name"), str) and isinstance(m.get("position"), list):
-            out[m["name"]] = tuple(float(v) for v in m["position"])
-    return out
 
 
 def _num_text(v: Any) -> str:

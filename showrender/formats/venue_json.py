@@ -1,6 +1,8 @@
 """``venue.json``, format ``showrender-venue/1`` (FORMATS.md "Venue").
 
-This reads and validates the JSON only; the passes are loaded by
+:func:`read_venue_json` is the one reader of the file: the show reader, the
+patch check, the checks and the venue loader all take what they need from
+its :class:`VenueSpec`. It reads and validates the JSON only; the passes are loaded by
 :mod:`showrender.pipeline.venue`, which checks their sizes and content.
 """
 
@@ -71,6 +73,7 @@ def read_venue_json(path: str | Path) -> VenueSpec:
                 pass_intensity=f.number(
                     f.required(item, "pass_intensity", prefix), prefix + "pass_intensity", lo=0, lo_open=True
                 ),
+                notes=None if item.get("notes") is None else str(item["notes"]),
             )
         )
     marks = [Mark(**m) for m in f.marks(doc.get("marks", []))]

@@ -7,6 +7,7 @@ errors say ``file: line 14: lights[2].position: ...``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,24 @@ def _lines(node, out: dict[str, int], path: str, where: Path) -> None:
             _lines(value, out, f"{path}[{i}]", where)
 
 
+def line_of(lines: Mapping[str, int], field: str | None) -> int | None:
+    """The line of ``field`` (``cues[3].levels.spot1``) or of its nearest parent in the map."""
+    while field:
+        if field in lines:
+            return lines[field]
+        cut = max(field.rfind("."), field.rfind("["))
+        field = field[:cut] if cut > 0 else None
+    return None
+
+
+def located(lines: Mapping[str, int], field: str | None) -> str | None:
+    """``field`` as a message names it: ``line 14: cues[3].levels.spot1`` where the line is known."""
+    line = line_of(lines, field)
+    if line is None:
+        return field
+    return f"line {line}: {field}" if field else f"line {line}"
+
+
 def load_yaml(path: Path, what: str) -> tuple[Any, dict[str, int]]:
     """Parse ``path``; returns the data and a field -> line map. ``what`` names the file kind."""
     if not path.is_file():
@@ -61,16 +80,5 @@ class YamlFields(Fields):
         super().__init__(where)
         self.lines = lines
 
-    def line_of(self, field: str | None) -> int | None:
-        while field:
-            if field in self.lines:
-                return self.lines[field]
-            cut = max(field.rfind("."), field.rfind("["))
-            field = field[:cut] if cut > 0 else None
-        return None
-
     def fail(self, field: str | None, message: str) -> FormatError:
-        line = self.line_of(field)
-        if line is not None:
-            field = f"line {line}: {field}" if field else f"line {line}"
-        return FormatError(self.where, field, message)
+        return FormatError(self.where, located(self.lines, field), message)

@@ -7,11 +7,14 @@ are fractions 0..1 or DMX bytes 0..255, paths are absolute once read.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from showrender.model.look import Fog
 from showrender.model.patch import PatchedFixture
+from showrender.model.venue import Mark
 
 Vec3 = tuple[float, float, float]
 
@@ -138,15 +141,22 @@ class RenderSettings:
 
 
 @dataclass(frozen=True)
-class MarkCheck:
-    mark: str
-    min_lux: float
-    cues: tuple[str, ...] = ()
+class Section:
+    """A section of the show file kept as written for the layer that validates it (the
+    ``checks:`` section is the checks' own, :func:`showrender.checks.config.parse_checks`):
+    its plain YAML data (None: not given) and the 1-based line of each of its fields,
+    keyed by the field's path from the top of the file (``checks.marks[0].mark``)."""
+
+    data: Any = None
+    lines: Mapping[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Show:
-    """A validated show file. Exactly one of ``cues`` and ``timeline`` is set."""
+    """A validated show file. Exactly one of ``cues`` and ``timeline`` is set.
+
+    ``marks`` are the venue's marks (read once with the venue, for the reader's ``aim``
+    and the checks); ``checks`` is the ``checks:`` section as written, with its lines."""
 
     path: Path
     name: str
@@ -159,8 +169,8 @@ class Show:
     timeline: Path | None = None
     media: tuple[MediaSpec, ...] = ()
     render: RenderSettings = RenderSettings()
-    mark_checks: tuple[MarkCheck, ...] = ()
-    max_clipped_fraction: float | None = None
+    marks: tuple[Mark, ...] = ()
+    checks: Section = Section()
     warnings: tuple[str, ...] = ()
 
 

@@ -29,13 +29,15 @@ class VenueLight:
     """A fixture position with its pre-rendered point-light pass.
 
     ``pass_intensity`` is the radiant intensity (treated as candela) of the
-    isotropic point light the pass was rendered with.
+    isotropic point light the pass was rendered with. ``notes``: the file's free text
+    about the position (``venue info`` prints it).
     """
 
     id: str
     position: Vec3
     pass_path: Path
     pass_intensity: float
+    notes: str | None = None
 
 
 @dataclass(frozen=True)

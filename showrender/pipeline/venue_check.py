@@ -168,8 +168,7 @@ def _size_ok(report: CheckReport, where: str, path: Path, img: np.ndarray, cam: 
 def venue_info(path: str | Path) -> dict:
     """What ``venue info`` prints: the spec, each light's notes and the bytes on disk by kind."""
     spec: VenueSpec = read_venue_json(path)
-    raw = json.loads((spec.path / "venue.json").read_text(encoding="utf-8"))
-    notes = {item.get("id"): item.get("notes") for item in raw.get("lights", []) if isinstance(item, dict)}
+    notes = {light.id: light.notes for light in spec.lights}
 
     def size(p: Path) -> int:
         return p.stat().st_size if p.is_file() else 0

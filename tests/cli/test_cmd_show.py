@@ -119,3 +119,11 @@ def test_a_real_workspace_imports_into_a_project_that_showrender_check_passes(tm
     raw = {fx.id for fx in read_show(out).patch if fx.profile.startswith("generic/raw-")}
     assert len(raw) == 133
     assert not [p for p in report["problems"] if p["kind"] == "never_lit" and p["fixture"] in raw]
+
+
+def test_show_check_refuses_a_bad_checks_section_at_its_line(tmp_path):
+    """One validator of the checks: section (the checks' own): ``show check`` runs it too."""
+    show = make_project(tmp_path, CUES, extra="checks:\n  flash: {max_flashs: 2}\n")
+    r = CliRunner().invoke(cli, ["show", "check", str(show)])
+    assert r.exit_code == 2, r.output
+    assert "line 10: checks.flash.max_flashs: unknown setting" in r.output

@@ -117,3 +117,39 @@ def test_cues_or_timeline_not_both(tmp_path):
     assert "exactly one" in m
     show = read_show(make_project(tmp_path, "", extra="timeline: ../recordings/a.csv\n"))
     assert show.timeline == (tmp_path / "recordings" / "a.csv").resolve() and not show.cues
+
+
+def test_the_show_keeps_the_venue_marks_and_its_checks_section_with_lines(tmp_path):
+    """What the checks need comes from the one read: the venue's marks (read by the venue reader)
+    and the checks: section as written, with the lines of its fields."""
+    show = read_show(make_project(tmp_path, GOOD, extra="checks:\n  marks: [{mark: C, min_lux: 100}]\n"
+                                                        "  flash: {max_flashes: 2}\n"))
+    assert [(m.name, m.position, m.radius, m.height) for m in show.marks] == [("C", (0.0, 0.0, 0.0), 0.5, 1.7)]
+    assert show.checks.data == {"marks": [{"mark": "C", "min_lux": 100}], "flash": {"max_flashes": 2}}
+    assert show.checks.lines["checks"] == 9 and show.checks.lines["checks.flash.max_flashes"] == 11
+    assert all(k.startswith("checks") for k in show.checks.lines)
+    assert read_show(make_project(tmp_path / "none", GOOD)).checks.data is None
+
+
+def test_the_show_file_is_parsed_once_and_the_venue_read_by_its_one_reader(tmp_path, monkeypatch):
+    import yaml
+
+    import showrender.formats.limits as limits
+    import showrender.formats.show_yaml as show_yaml
+
+    parses, venues = [], []
+    parse, read_venue = limits._compose_and_construct, show_yaml.read_venue_json
+    monkeypatch.setattr(limits, "_compose_and_construct", lambda text: parses.append(1) or parse(text))
+    monkeypatch.setattr(show_yaml, "read_venue_json", lambda p: venues.append(p) or read_venue(p))
+    monkeypatch.setattr(yaml, "load", lambda *a, **k: pytest.fail("the YAML parsed a second time for its data"))
+    monkeypatch.setattr(yaml, "compose", lambda *a, **k: pytest.fail("the YAML parsed a second time for its nodes"))
+    read_show(make_project(tmp_path, GOOD))
+    assert len(parses) == 1 and len(venues) == 1
+
+
+def test_a_broken_venue_json_is_named_by_the_venue_reader(tmp_path):
+    show = make_project(tmp_path, GOOD)
+    venue_json = tmp_path / "venues" / "floor" / "venue.json"
+    venue_json.write_text(venue_json.read_text().replace('"radius": 0.5', '"radius": -1'))
+    with pytest.raises(FormatError, match=r"venue\.json: marks\[0\]\.radius: expected > 0, found -1"):
+        read_show(show)

@@ -120,3 +120,12 @@ def test_corrupt_exr(floor_venue):
 def test_no_venue_folder(tmp_path):
     with pytest.raises(FormatError, match="no such venue"):
         showrender.load_venue(tmp_path / "nowhere")
+
+
+def test_light_notes_come_from_the_one_reader(floor_venue):
+    """``venue info`` prints a light's notes from the VenueSpec, not from a second read of the file."""
+    from showrender.formats.venue_json import read_venue_json
+
+    _edit(floor_venue, lambda d: d["lights"][0].update(notes="FOH truss, left"))
+    spec = read_venue_json(floor_venue)
+    assert [light.notes for light in spec.lights] == ["FOH truss, left", None]
