@@ -21,7 +21,7 @@ Functions:
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from showrender.version import __version__
 
 _LAZY = ("load_venue", "render_look", "render_looks", "save_exr", "save_preview")
 

@@ -32,7 +32,7 @@ def cli(venue, look, out, png, device, fog_steps, seed, exposure_ev, full_float,
     Example:
       showrender still venues/demo venues/demo/looks/fog-gobo.json -o fog.exr --png fog.png
     """
-    from showrender import __version__
+    from showrender.version import __version__
     from showrender.errors import ShowrenderError
     from showrender.formats.display_image import write_png
     from showrender.formats.exr import write_exr

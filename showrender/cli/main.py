@@ -17,7 +17,7 @@ from pathlib import Path
 
 import click
 
-from showrender import __version__
+from showrender.version import __version__
 from showrender.errors import ShowrenderError
 
 _HERE = Path(__file__).parent

@@ -224,10 +224,9 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
                          "give either a recorded timeline: or a programmed cues: list, exactly one")
     fixtures, _ = patch_from_doc(data, lines, path)
     ids = [fx.id for fx in fixtures]
-    from showrender.profiles import builtin_path
-
     for i, fx in enumerate(fixtures):
-        if builtin_path(fx.profile) is None and fx.profile.lower().endswith((".json", ".gdtf", ".qxf")):
+        # a built-in key (generic/dimmer) has no file ending; a path to a profile file must exist
+        if fx.profile.lower().endswith((".json", ".gdtf", ".qxf")):
             resolve(fx.profile, f"patch[{i}].profile", "profile file")
     spec = read_venue_json(venue)
     lights = {light.id for light in spec.lights}

@@ -306,7 +306,7 @@ class Renderer:
     def header(self, chunk: Chunk, frame: int, fingerprint: str) -> dict:
         import OpenEXR
 
-        from showrender import __version__
+        from showrender.version import __version__
 
         fps = self.prep.fps
         tc = frame_timecode(frame, fps)
