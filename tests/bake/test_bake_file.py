@@ -18,6 +18,8 @@ pytest.importorskip("mitsuba")
 
 from click.testing import CliRunner  # noqa: E402
 
+from image_compare import compare_images  # noqa: E402
+
 from showrender.bake import mitsuba_bake as mb  # noqa: E402
 from showrender.bake.bake_file import KEY_ATTR, run_bake  # noqa: E402
 from showrender.cli.main import cli  # noqa: E402
@@ -155,11 +157,9 @@ def test_relight_matches_mitsuba_spot(baked):
     cam = {**CAMERA, "width": 40, "height": 28}
     ref = mb.render({k: v for k, v in scene.items() if k != "type"}, cam,
                     {"type": "path", "max_depth": 2, "hide_emitters": True}, {"spot": spot})
-    tm = lambda x: x / (1 + x)  # noqa: E731
-    mse = float(np.mean((tm(ours) - tm(ref)) ** 2))
-    psnr = 10 * math.log10(1.0 / max(mse, 1e-20))
-    print(f"tone-mapped PSNR {psnr:.1f} dB")
-    assert ref.max() > 0.1 and psnr >= 40.0, f"tone-mapped PSNR {psnr:.1f} dB"
+    c = compare_images(ours, ref)
+    print(c)
+    assert ref.max() > 0.1 and c.psnr_db >= 40.0, str(c)
 
 
 def test_bake_writes_a_loadable_venue(baked):

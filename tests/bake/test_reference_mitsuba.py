@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from image_compare import compare_images
 from showrender.bake.images import read_exr
 
 REF = Path(__file__).resolve().parents[1] / "reference" / "mitsuba"
@@ -71,12 +72,6 @@ def formats_surface(venue_dir: Path, look: dict) -> np.ndarray:
     return total
 
 
-def _compare(ours: np.ndarray, ref: np.ndarray) -> tuple[float, float, tuple]:
-    """(fraction of pixels off by > 2% of the peak, worst difference / peak, worst pixel)."""
-    err = np.abs(ours - ref).max(axis=-1) / ref.max()
-    return float((err > 0.02).mean()), float(err.max()), np.unravel_index(err.argmax(), err.shape)
-
-
 def _case(name: str) -> dict:
     cases = json.loads((REF / "cases.json").read_text())
     return next(c for c in cases["cases"] if c["name"] == name)
@@ -98,9 +93,9 @@ def test_surface_case_matches_formats_model(name):
     look = json.loads((REF / case["look"]).read_text())
     ref = read_exr(REF / case["reference"])
     ours = formats_surface(REF / case["venue"], look)
-    frac, worst, at = _compare(ours, ref)
+    c = compare_images(ours, ref, space="peak", threshold=0.02)
     # Beam and gobo edges may flip a pixel (position pass vs Mitsuba's own hit point).
-    assert frac < 0.002 and worst < 0.01, f"{name}: {frac:.2%} pixels off, worst {worst:.3f} at {at}"
+    assert c.passes(max_fraction=0.002, hard_limit=0.01), f"{name}: {c}"
 
 
 def test_gobo_rotation_zero_does_not_match():
@@ -109,8 +104,8 @@ def test_gobo_rotation_zero_does_not_match():
     look = json.loads((REF / case["look"]).read_text())
     for light in look["lights"].values():
         light["gobo_rotation_deg"] = 0
-    frac, _, _ = _compare(formats_surface(REF / case["venue"], look), read_exr(REF / case["reference"]))
-    assert frac > 0.05
+    c = compare_images(formats_surface(REF / case["venue"], look), read_exr(REF / case["reference"]), space="peak")
+    assert c.fraction_over > 0.05, str(c)
 
 
 def formats_fog(venue_dir: Path, look: dict, steps: int = 256) -> np.ndarray:
@@ -162,8 +157,8 @@ def test_fog_case_converges_to_formats_model():
     look = json.loads((REF / case["look"]).read_text())
     ref = read_exr(REF / case["reference"])
     ours = formats_fog(REF / case["venue"], look, steps=128)
+    psnr = compare_images(ours, ref).psnr_db
     a, b = ours / (1 + ours), ref / (1 + ref)
-    psnr = 10 * math.log10(1 / float(np.mean((a - b) ** 2)))
     h, w = a.shape[:2]
     pad = np.pad(a, ((1, 1), (1, 1), (0, 0)), mode="edge")
     near = np.stack([pad[i:i + h, j:j + w] for i in range(3) for j in range(3)])

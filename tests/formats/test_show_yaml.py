@@ -71,25 +71,20 @@ def test_fade_longer_than_its_follow(tmp_path):
     assert "line 10: cues[0].follow: cue 1 follows on to 2 after 2 s, but its own delay and fade take 4 s" in m
 
 
-def test_schema_errors_name_line_and_field(tmp_path):
-    m = error_of(tmp_path, "  - {cue: 1, fade: -1}\n")
-    assert "line 10: cues[0].fade: input should be greater than or equal to 0, found -1" in m
-    m = error_of(tmp_path, "  - {cue: 1, levels: {spot1: {intensty: 1}}}\n")
-    assert "line 10: cues[0].levels.spot1.intensty: unknown field" in m
-    m = error_of(tmp_path, "  - {cue: 1, levels: {spot1: {intensity: 2}}}\n")
-    assert "cues[0].levels.spot1.intensity: input should be less than or equal to 1" in m
-    m = error_of(tmp_path, "  - {cue: 1, levels: {spot1: {aim: BACK}}}\n")
-    assert "cues[0].levels.spot1.aim: no mark 'BACK' in the venue (marks: C)" in m
-    m = error_of(tmp_path, "  - {cue: 1, hold: 1, follow: 2}\n")
-    assert "cues[0].follow: give hold" in m
-    m = error_of(tmp_path, "  - {cue: '1'}\n")
-    assert "cues[0].cue" in m
-    m = error_of(tmp_path, "  - {cue: 1, effects: {spot9: {shape: circle}}}\n")
-    assert "line 10: cues[0].effects.spot9: no fixture 'spot9' in the patch" in m
-    m = error_of(tmp_path, "  - {cue: 1, effects: {spot1: {shape: spiral}}}\n")
-    assert "cues[0].effects.spot1" in m and "spiral" in m
-    m = error_of(tmp_path, "  - {cue: 1, effects: {spot1: {period_s: 0}}}\n")
-    assert "cues[0].effects.spot1.period_s: input should be greater than 0" in m
+@pytest.mark.parametrize("cue, expected", [
+    ("{cue: 1, fade: -1}", ["line 10: cues[0].fade: input should be greater than or equal to 0, found -1"]),
+    ("{cue: 1, levels: {spot1: {intensty: 1}}}", ["line 10: cues[0].levels.spot1.intensty: unknown field"]),
+    ("{cue: 1, levels: {spot1: {intensity: 2}}}", ["cues[0].levels.spot1.intensity: input should be less than or equal to 1"]),
+    ("{cue: 1, levels: {spot1: {aim: BACK}}}", ["cues[0].levels.spot1.aim: no mark 'BACK' in the venue (marks: C)"]),
+    ("{cue: 1, hold: 1, follow: 2}", ["cues[0].follow: give hold"]),
+    ("{cue: '1'}", ["cues[0].cue"]),
+    ("{cue: 1, effects: {spot9: {shape: circle}}}", ["line 10: cues[0].effects.spot9: no fixture 'spot9' in the patch"]),
+    ("{cue: 1, effects: {spot1: {shape: spiral}}}", ["cues[0].effects.spot1", "spiral"]),
+    ("{cue: 1, effects: {spot1: {period_s: 0}}}", ["cues[0].effects.spot1.period_s: input should be greater than 0"]),
+])
+def test_schema_errors_name_line_and_field(tmp_path, cue, expected):
+    m = error_of(tmp_path, f"  - {cue}\n")
+    assert all(e in m for e in expected), m
 
 
 def test_duplicate_keys_and_yaml_errors(tmp_path):

@@ -13,20 +13,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import showrender
+from image_compare import compare_images
 from showrender.formats.exr import read_exr
 
 REF = Path(__file__).resolve().parent.parent / "reference" / "mitsuba"
 CASES = json.loads((REF / "cases.json").read_text())["cases"]
-
-
-def psnr_tonemapped(a: np.ndarray, b: np.ndarray) -> float:
-    ta, tb = a / (1 + a), b / (1 + b)
-    mse = float(np.mean((ta - tb) ** 2))
-    return float("inf") if mse == 0 else 10 * np.log10(1.0 / mse)
 
 
 @pytest.fixture(scope="module")
@@ -42,10 +36,9 @@ def test_agrees_with_mitsuba(venue, case):
     if look["lights"]["L1"].get("gobo") and not (REF / "venue" / "gobos").exists():
         pytest.skip("gobo image missing")
     ours = showrender.render_look(venue, look, fog_steps=64)
-    psnr = psnr_tonemapped(ours, reference)
-    energy = ours.sum() / reference.sum()
-    assert psnr >= 40.0, f"{case['name']}: PSNR {psnr:.1f} dB"
-    assert energy == pytest.approx(1.0, abs=0.03), f"{case['name']}: energy ratio {energy:.4f}"
+    c = compare_images(ours, reference)
+    assert c.psnr_db >= 40.0, f"{case['name']}: {c}"
+    assert c.energy == pytest.approx(1.0, abs=0.03), f"{case['name']}: {c}"
 
 
 def test_a_wrong_gobo_orientation_would_fail(venue):
@@ -54,4 +47,4 @@ def test_a_wrong_gobo_orientation_would_fail(venue):
     reference, _ = read_exr(REF / case["reference"])
     look = json.loads((REF / case["look"]).read_text())
     look["lights"]["L1"]["gobo_rotation_deg"] = look["lights"]["L1"].get("gobo_rotation_deg", 0) + 180
-    assert psnr_tonemapped(showrender.render_look(venue, look), reference[..., :3]) < 40.0
+    assert compare_images(showrender.render_look(venue, look), reference[..., :3]).psnr_db < 40.0

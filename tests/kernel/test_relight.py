@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import showrender
+from image_compare import assert_images_close
 from synthetic import floor_hits, make_floor_venue
 
 DOWN_CAMERA = {"position": [0.0, 0.0, 6.0], "look_at": [0.0, 0.0, 0.0], "up": [0, 1, 0],
@@ -229,7 +230,7 @@ def test_a_batch_equals_looks_rendered_one_by_one(floor):
     ]
     batch = showrender.render_looks(floor, looks)
     for look, img in zip(looks, batch):
-        np.testing.assert_allclose(img, showrender.render_look(floor, look), rtol=1e-5, atol=1e-7)
+        assert_images_close(img, showrender.render_look(floor, look))
 
 
 @pytest.mark.gpu

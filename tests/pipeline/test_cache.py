@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from image_compare import assert_images_close
 from showrender.model.look import Fog, LightState, Look
 from showrender.pipeline.cache import ContributionCache
 from showrender.pipeline.render import load_venue, render_looks
@@ -31,14 +32,14 @@ def sequence(n=12):
     return looks
 
 
-@pytest.mark.parametrize("dtype,rtol", [(torch.float32, 1e-5), (torch.float16, 2e-3)])
-def test_cached_equals_uncached(venue, dtype, rtol):
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float16])
+def test_cached_equals_uncached(venue, dtype):
     looks = sequence()
     cache = ContributionCache(venue, torch.device("cpu"), steps=4, fog=looks[0].fog, dtype=dtype, max_pending=5)
     cached = cache.render(looks)
     reference = render_looks(venue, looks, fog_steps=4)
     for got, want in zip(cached, reference):
-        np.testing.assert_allclose(got, want, rtol=rtol, atol=1e-6 * want.max())
+        assert_images_close(got, want, dtype)   # to the rounding of the cache's dtype
     # L1 fades (one render), L2 moves every frame (12), L3 comes on once (1)
     assert cache.light_frames == 1 + 12 + 1
 
