@@ -20,15 +20,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "showrender"
 
-# Imports against the table that another engineer is moving today, each with its
-# issue item. Remove an entry when its move lands: test_known_exceptions_still_exist
-# fails for an entry that no longer matches an import, so none outlives its move.
-KNOWN_EXCEPTIONS: dict[tuple[str, str], str] = {
-    ("showrender/formats/qlc_qxw.py", "showrender.pipeline.playback"):
-        "issue 13: the QLC+ workspace converter moves to pipeline/qxw_import.py, channel_groups to dmx/",
-    ("showrender/formats/qlc_qxw.py", "showrender.profiles"):
-        "issue 13: the QLC+ workspace converter (it loads the profiles) moves to pipeline/qxw_import.py",
-}
+# Imports against the table that someone is moving today, as
+# {(file, module): "issue and item"}. Remove an entry when its move lands:
+# test_known_exceptions_still_exist fails for an entry that no longer matches an
+# import, so none outlives its move. (Empty since issue 13's QLC+ converter move,
+# which had formats/qlc_qxw.py import pipeline.playback and profiles, landed.)
+KNOWN_EXCEPTIONS: dict[tuple[str, str], str] = {}
 
 
 @dataclass(frozen=True)
