@@ -88,3 +88,15 @@ def make_floor_venue(
         doc["gobos"][name] = f"gobos/{name}.exr"
     (root / "venue.json").write_text(json.dumps(doc, indent=1))
     return root
+
+
+def write_venue_json_only(root: Path, light_ids, position=(0.0, 0.0, 6.0)) -> Path:
+    """A whole ``venue.json`` (camera, position pass, lights) without the pass files, for
+    what reads the file alone (a patch check); returns the folder."""
+    root.mkdir(parents=True, exist_ok=True)
+    doc = {"format": "showrender-venue/1", "position_pass": "position.exr",
+           "camera": {"position": [0, -8, 3], "look_at": [0, 0, 1], "fov_deg": 50, "width": 64, "height": 36},
+           "lights": [{"id": i, "position": list(position), "pass": f"{i}.exr", "pass_intensity": 100}
+                      for i in light_ids]}
+    (root / "venue.json").write_text(json.dumps(doc))
+    return root

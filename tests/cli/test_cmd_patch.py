@@ -1,20 +1,13 @@
 from __future__ import annotations
 
-import json
-
 from click.testing import CliRunner
 
 from showrender.cli.main import cli
+from synthetic import write_venue_json_only
 
 
 def _show(tmp_path, patch: str, lights=("L1", "L2", "L3")):
-    venue = tmp_path / "venue"
-    venue.mkdir()
-    # a whole venue.json (read by the one venue reader); its passes need not exist to check a patch
-    (venue / "venue.json").write_text(json.dumps({
-        "format": "showrender-venue/1", "position_pass": "position.exr",
-        "camera": {"position": [0, -8, 3], "look_at": [0, 0, 1], "fov_deg": 50, "width": 64, "height": 36},
-        "lights": [{"id": i, "position": [0, 0, 6], "pass": f"{i}.exr", "pass_intensity": 100} for i in lights]}))
+    write_venue_json_only(tmp_path / "venue", lights)  # the passes need not exist to check a patch
     show = tmp_path / "show.yaml"
     show.write_text("showrender: 1\nname: T\nvenue: venue\npatch:\n" + patch)
     return show
