@@ -354,7 +354,7 @@ class Renderer:
     def fingerprints(self, units: list[list[Chunk]]) -> list[str]:
         """Each unit's fingerprint (``pipeline/provenance.py``), in one pass forward in time
         (a streamed recording is read once more, not once per unit)."""
-        from showrender import __version__
+        from showrender.version import __version__
 
         prep, show = self.prep, self.show
         models = prep.rig.models
@@ -830,7 +830,7 @@ def default_out(show: Show, scale: float) -> Path:
 
 def render_show(show: Show, opts: RenderOptions, echo: Callable[[str], None] = print) -> Summary:
     """Render ``show`` as described in this module's docstring; returns the summary."""
-    from showrender import __version__
+    from showrender.version import __version__
 
     started = time.perf_counter()
     prep = prepare(show, opts)
