@@ -100,7 +100,7 @@ def test_venue_version_and_options_are_in_the_fingerprint(tmp_path, monkeypatch)
     # the exposure (PNG previews) is an option of the render, not of the folder: re-rendered, not refused
     show.write_text(show.read_text().replace("fps: 10\n", "fps: 10\nexposure_ev: 1\n"))
     assert render(show, out, resume=True).rendered == {"changed": 4}
-    monkeypatch.setattr("showrender.__version__", "999.0")
+    monkeypatch.setattr("showrender.version.__version__", "999.0")  # where every layer reads it
     assert render(show, out, resume=True).rendered == {"changed": 4}
     assert render(show, out, resume=True).skipped_chunks == 4
     # fog steps make another render: refused with or without --resume
