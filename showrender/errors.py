@@ -38,3 +38,22 @@ class NotMine(Exception):
     Never reaches the user: the registry catches it and tries the next
     reader, then names every reader it tried.
     """
+
+
+class UnknownMode(ShowrenderError):
+    """A fixture mode asked for by name that the profile does not have; names the known modes."""
+
+    def __init__(self, profile: str, mode: str, known: list[str]):
+        self.profile = profile
+        self.mode = mode
+        self.known = list(known)
+        listed = ", ".join(repr(k) for k in known) or "none"
+        super().__init__(f"unknown mode {mode!r} of {profile} (modes: {listed})")
+
+
+class UnknownDimmerCurve(ShowrenderError):
+    """A dimmer curve name that is not one of the curves the fixture model knows."""
+
+    def __init__(self, curve: str, known: tuple[str, ...]):
+        self.curve = curve
+        super().__init__(f"unknown dimmer curve {curve!r} (expected one of {', '.join(known)})")

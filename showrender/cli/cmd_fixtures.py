@@ -64,15 +64,15 @@ def _base(prof, key: str) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 def show(path_or_key: str, mode_name: str | None, as_json: bool) -> None:
     """Name, manufacturer and modes of a profile, with each mode's channels in order."""
-    from showrender.errors import ShowrenderError
     from showrender.dmx.model import FixtureModel
+    from showrender.errors import ShowrenderError, UnknownMode
     from showrender.profiles import load_profile
 
     prof = load_profile(path_or_key)
     try:
         doc = profile_json(prof, mode_name)
-    except KeyError:
-        raise ShowrenderError(f"{path_or_key}: mode: unknown mode {mode_name!r} (modes: {', '.join(prof.mode_names())})") from None
+    except UnknownMode as err:
+        raise ShowrenderError(f"{path_or_key}: mode: {err}") from None
     if as_json:
         click.echo(json.dumps(doc, indent=2))
         return

@@ -21,7 +21,7 @@ def check(show: str) -> None:
     """
     from pathlib import Path
 
-    from showrender.errors import ShowrenderError
+    from showrender.errors import ShowrenderError, UnknownMode
     from showrender.formats.show_patch import read_show_patch
     from showrender.formats.venue_json import read_venue_json
     from showrender.model.patch import check_patch
@@ -42,9 +42,8 @@ def check(show: str) -> None:
             if footprints[fx.id] == 0:  # the profile's own warning (GDTF modes with no channels)
                 warnings.append(f"{fx.id}: warning: mode {prof.mode(fx.mode).name!r} of {fx.profile} has no DMX "
                                 "channels: the fixture is patched but controls nothing")
-        except KeyError:
-            footprints[fx.id] = None
-            errors[fx.id] = f"unknown mode {fx.mode!r} of {fx.profile} (modes: {', '.join(prof.mode_names())})"
+        except UnknownMode as err:
+            footprints[fx.id], errors[fx.id] = None, str(err)
     lights = None
     if venue is not None:
         lights = {light.id for light in read_venue_json(venue).lights}

@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from showrender.errors import UnknownMode
+
 
 @dataclass(frozen=True)
 class Entity:
@@ -268,7 +270,7 @@ class FixtureProfile:
     def mode(self, name: str | None) -> Mode:
         """A mode by name or short name (case-insensitive); the first mode when ``None``.
 
-        Raises ``KeyError`` naming the known modes.
+        Raises :class:`UnknownMode` naming the known modes.
         """
         if name is None:
             return self.modes[0]
@@ -279,7 +281,12 @@ class FixtureProfile:
         for mode in self.modes:
             if mode.name.lower() == wanted or (mode.short_name or "").lower() == wanted:
                 return mode
-        raise KeyError(name)
+        raise UnknownMode(self.label, name, self.mode_names())
+
+    @property
+    def label(self) -> str:
+        """Manufacturer and name, as a person names the fixture type."""
+        return f"{self.manufacturer} {self.name}".strip()
 
     def mode_names(self) -> list[str]:
         return [m.name for m in self.modes]

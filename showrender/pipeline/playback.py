@@ -49,7 +49,7 @@ Levels = dict[int, bytes]  # universe -> 512 slots
 
 def fixture_models(show: Show, positions: dict[str, tuple[float, float, float]]) -> dict[str, FixtureModel]:
     """One physical model per patched fixture, positioned at its venue light."""
-    from showrender.errors import ShowrenderError
+    from showrender.errors import ShowrenderError, UnknownDimmerCurve, UnknownMode
     from showrender.profiles import load_profile
 
     base = show.path.parent
@@ -57,15 +57,16 @@ def fixture_models(show: Show, positions: dict[str, tuple[float, float, float]])
     for i, fx in enumerate(show.patch):
         try:
             profile = load_profile(fx.profile, base=base)
+        except ShowrenderError as err:
+            raise FormatError(show.path, f"patch[{i}].profile", str(err)) from None
+        try:
             out[fx.id] = FixtureModel(profile, fx.mode, mounting=fx.mounting,
                                       position=positions.get(fx.light or "", (0.0, 0.0, 0.0)),
                                       output_cd=fx.output_cd, dimmer_curve=fx.dimmer_curve)
-        except KeyError:
-            raise FormatError(show.path, f"patch[{i}].mode", f"unknown mode {fx.mode!r} of {fx.profile}") from None
-        except ValueError as err:
-            raise FormatError(show.path, f"patch[{i}]", str(err)) from None
-        except ShowrenderError as err:
-            raise FormatError(show.path, f"patch[{i}].profile", str(err)) from None
+        except UnknownMode as err:
+            raise FormatError(show.path, f"patch[{i}].mode", str(err)) from None
+        except UnknownDimmerCurve as err:
+            raise FormatError(show.path, f"patch[{i}].dimmer_curve", str(err)) from None
     return out
 
 
