@@ -55,7 +55,8 @@ def test_fine_channels_and_switching_are_resolved(shared):
 def test_gobo_resources_resolve_to_the_image_files(shared):
     prof = ofl_json.read(shared / "ofl/fixtures/varytec/hero-spot-230.json")
     images = [s.image for w in prof.wheels.values() for s in w.slots if s.type == "Gobo"]
-    assert images and all(i is None or i.startswith(str(shared)) for i in images)
+    # the reader resolves symlinks (a worktree's shared/ links to the one data folder)
+    assert images and all(i is None or i.startswith(str(shared.resolve())) for i in images)
     assert any(i is not None for i in images)
 
 
