@@ -1,12 +1,14 @@
 """Open Fixture Library fixture JSON (``schemas/fixture.json``, version 12).
 
 A file is validated against the OFL JSON schemas (jsonschema, draft 2020-12,
-references resolved from a local copy, never the network) when a copy of
-the schemas is found: ``$SHOWRENDER_OFL_SCHEMAS``, or ``shared/data/ofl/schemas``
-beside the repository. Without one, the reader's own structural checks
-still refuse every field it uses that has the wrong shape, with the file and
-the field named; the built-in profiles are validated against the schemas by
-the test suite, so shipping them does not need the schemas at run time.
+references resolved from a local copy, never the network): the copy shipped
+in the package (``ofl_schemas/``, OFL's MIT licence beside it), or
+``$SHOWRENDER_OFL_SCHEMAS``. The validator is compiled once per schema
+folder and a document is validated once per content (see
+:class:`_FastSchema` for why this takes milliseconds, not seconds). The
+reader's own structural checks still refuse every field it uses that has
+the wrong shape, with the file and the field named, so a file read without
+validation (the built-ins, validated by the test suite) is still safe.
 
 Matrix fixtures (``templateChannels`` + ``matrix``) are expanded into plain
 channels per pixel so that footprints and offsets are the real ones.
@@ -59,50 +61,154 @@ def parse_entity(value: Any, where: str, source: str) -> Entity:
 # ---------------------------------------------------------------------------
 # Schema validation
 
+PACKAGED_SCHEMAS = Path(__file__).parent / "ofl_schemas"
+
 
 def schema_dir() -> Path | None:
-    """A local copy of the OFL schemas, or None."""
+    """The OFL schemas: ``$SHOWRENDER_OFL_SCHEMAS`` when set, else the copy shipped in the package."""
     env = os.environ.get("SHOWRENDER_OFL_SCHEMAS")
-    candidates = [Path(env)] if env else []
-    repo = Path(__file__).resolve().parents[2]
-    candidates.append(repo.parent / "shared" / "data" / "ofl" / "schemas")
-    for c in candidates:
+    for c in ([Path(env)] if env else []) + [PACKAGED_SCHEMAS]:
         if (c / "fixture.json").is_file():
             return c
     return None
 
 
-@lru_cache(maxsize=4)
-def _validator(directory: str):
-    from jsonschema import Draft202012Validator
-    from referencing import Registry, Resource
+def _canonical(value: Any) -> Any:
+    """A hashable form of a JSON value under JSON Schema equality (1 == 1.0, True != 1)."""
+    if isinstance(value, bool):
+        return ("b", value)
+    if isinstance(value, (int, float)):
+        return ("n", value)
+    if isinstance(value, str):
+        return ("s", value)
+    if value is None:
+        return ("z",)
+    if isinstance(value, list):
+        return ("l", tuple(_canonical(v) for v in value))
+    if isinstance(value, dict):
+        return ("d", frozenset((k, _canonical(v)) for k, v in value.items()))
+    return ("o", repr(value))
 
-    resources = []
-    for p in sorted(Path(directory).glob("*.json")):
-        doc = json.loads(p.read_text(encoding="utf-8"))
-        # plugin.json and a few others carry no $id: they are not referenced
-        if isinstance(doc, dict) and "$id" in doc:
-            resources.append((doc["$id"], Resource.from_contents(doc)))
-    reg = Registry().with_resources(resources)
-    root = json.loads((Path(directory) / "fixture.json").read_text(encoding="utf-8"))
-    return Draft202012Validator(root, registry=reg)
+
+class _FastSchema:
+    """The OFL fixture schema compiled once per schema folder, with three speed-ups.
+
+    jsonschema takes 5-45 s for a large OFL file (ax3-lightdrop, 94 kB);
+    these keep its answers and cut that to well under a second:
+
+    - ``oneOf`` with OFL's ``discriminator`` (capability and wheel-slot
+      types) checks only the branch whose ``type`` constant matches, as OFL's
+      own validator (ajv with ``discriminator: true``) does; an unknown type
+      falls back to the plain ``oneOf`` and its error.
+    - ``uniqueItems`` by hashing a canonical form, not jsonschema's pairwise
+      comparison (quadratic in a list of a hundred capabilities).
+    - a ``$ref`` whose target already accepted an equal value is not checked
+      again (OFL files repeat capabilities, entities and template channels);
+      only acceptances are remembered, so every error is found afresh.
+    """
+
+    MEMO_LIMIT = 200_000
+
+    def __init__(self, directory: Path):
+        from jsonschema import Draft202012Validator, _keywords, validators
+        from jsonschema.exceptions import ValidationError
+        from referencing import Registry
+        from referencing.jsonschema import DRAFT202012
+
+        resources = []
+        root = None
+        for p in sorted(directory.glob("*.json")):
+            doc = json.loads(p.read_text(encoding="utf-8"))
+            if not isinstance(doc, dict):
+                continue
+            # all OFL schemas are draft 2020-12; without "$schema" a $ref keeps this
+            # (extended) validator class instead of switching back to the stock one
+            doc.pop("$schema", None)
+            if p.name == "fixture.json":
+                root = doc
+            if "$id" in doc:  # plugin.json and a few others are not referenced
+                resources.append((doc["$id"], DRAFT202012.create_resource(doc)))
+        if root is None:
+            raise FileNotFoundError(directory / "fixture.json")
+        accepted: set = set()
+
+        def one_of(validator, alternatives, instance, schema):
+            disc = schema.get("discriminator")
+            prop = disc.get("propertyName") if isinstance(disc, dict) else None
+            if prop and isinstance(instance, dict) and prop in instance:
+                for i, sub in enumerate(alternatives):
+                    const = sub.get("properties", {}).get(prop, {}).get("const") if isinstance(sub, dict) else None
+                    if const is not None and const == instance[prop]:
+                        yield from validator.descend(instance, sub, schema_path=i)
+                        return
+            yield from _keywords.oneOf(validator, alternatives, instance, schema)
+
+        def unique_items(validator, unique, instance, schema):
+            if unique and validator.is_type(instance, "array"):
+                seen: dict = {}
+                for i, item in enumerate(instance):
+                    key = _canonical(item)
+                    if key in seen:
+                        yield ValidationError(f"has non-unique elements: [{i}] repeats [{seen[key]}]")
+                        return
+                    seen[key] = i
+
+        def ref(validator, target, instance, schema):
+            # the dict holding "$ref" fixes both the target and the base it resolves from
+            key = (id(schema), _canonical(instance))
+            if key in accepted:
+                return
+            errors = list(_keywords.ref(validator, target, instance, schema))
+            if not errors:
+                if len(accepted) > self.MEMO_LIMIT:
+                    accepted.clear()
+                accepted.add(key)
+            yield from errors
+
+        cls = validators.extend(Draft202012Validator, {"oneOf": one_of, "uniqueItems": unique_items, "$ref": ref})
+        self.root = root
+        self.validator = cls(root, registry=Registry().with_resources(resources))
+
+
+@lru_cache(maxsize=4)
+def _validator(directory: str) -> _FastSchema:
+    return _FastSchema(Path(directory))
+
+
+# sha256 of a document's canonical JSON -> schema folder it was validated against
+_VALIDATED: dict[tuple[str, str], bool] = {}
+
+
+def _content_key(data: Any) -> str:
+    import hashlib
+
+    text = json.dumps(data, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def validate_schema(data: Any, source: str, directory: Path | None = None) -> bool:
     """Validate ``data`` against the OFL fixture schema; False when no schema copy exists.
 
-    Raises FormatError naming the first offending field.
+    Raises FormatError naming the first offending field. A document whose
+    content was validated before (same JSON, same schema folder) is not
+    validated again in this process.
     """
     directory = directory or schema_dir()
     if directory is None:
         return False
+    key = (_content_key(data), str(directory))
+    if key in _VALIDATED:
+        return True
     from jsonschema.exceptions import best_match
 
-    err = best_match(_validator(str(directory)).iter_errors(data))
+    err = best_match(_validator(str(directory)).validator.iter_errors(data))
     if err is not None:
         where = ".".join(str(p) for p in err.absolute_path) or None
         msg = err.message if len(err.message) < 240 else err.message[:237] + "..."
         raise FormatError(source, where, f"does not follow the OFL schema: {msg}")
+    if len(_VALIDATED) > 4096:
+        _VALIDATED.clear()
+    _VALIDATED[key] = True
     return True
 
 
@@ -386,14 +492,10 @@ class _Reader:
             nx, ny, nz = count
             if nx * ny * nz > 4096:
                 self.fail("matrix.pixelCount", f"{nx * ny * nz} pixels is more than this reader accepts (4096)")
-            one_dim = sum(n > 1 for n in count) <= 1
-            i = 0
             for z in range(nz):
                 for y in range(ny):
                     for x in range(nx):
-                        i += 1
-                        key = str(i) if one_dim else f"({x + 1}, {y + 1}, {z + 1})"
-                        positions[key] = (x + 1, y + 1, z + 1)
+                        positions[_default_pixel_key(count, x + 1, y + 1, z + 1)] = (x + 1, y + 1, z + 1)
         else:
             self.fail("matrix", "expected 'pixelKeys' or 'pixelCount'")
         keys = list(positions)
@@ -401,14 +503,16 @@ class _Reader:
         for g, members in self.obj(matrix.get("pixelGroups", {}), "matrix.pixelGroups").items():
             where = f"matrix.pixelGroups.{g}"
             if members == "all":
-                groups[g] = list(keys)
+                groups[g] = sorted(keys, key=_natural)
             elif isinstance(members, list):
                 for i, m in enumerate(members):
                     if not isinstance(m, str) or m not in positions:
                         self.fail(f"{where}[{i}]", f"unknown pixel key {m!r}")
                 groups[g] = list(members)
             elif isinstance(members, dict):
-                groups[g] = [k for k in keys if self.pixel_matches(k, positions[k], members, where)]
+                # OFL orders a constrained group by name when a name rule is given, else by X, Y, Z
+                order = sorted(keys, key=_natural) if "name" in members else keys
+                groups[g] = [k for k in order if self.pixel_matches(k, positions[k], members, where)]
             else:
                 self.fail(where, f"expected 'all', a list or constraints, found {members!r}")
         return keys, positions, groups
@@ -595,6 +699,22 @@ def _pixel_rule(rule: Any, value: int) -> bool:
     return False
 
 
+def _default_pixel_key(count: list[int], x: int, y: int, z: int) -> str:
+    """OFL's key of a pixel of a ``pixelCount`` matrix, naming only the axes with more than one pixel.
+
+    One axis: the position (``"3"``); two: ``"(first, second)"`` in X, Y, Z
+    order (``"(2, 1)"`` for x = 2, y = 1 of a [4, 2, 1] matrix); three:
+    ``"(x, y, z)"``.
+    """
+    axes = [i for i, n in enumerate(count) if n > 1]
+    pos = (x, y, z)
+    if len(axes) <= 1:
+        return str(max(pos))
+    if len(axes) == 2:
+        return f"({pos[axes[0]]}, {pos[axes[1]]})"
+    return f"({x}, {y}, {z})"
+
+
 def _natural(key: str):
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"([0-9]+)", key)]
 
@@ -673,6 +793,8 @@ def read(path: str | Path, **_: Any) -> FixtureProfile:
     if not isinstance(data, dict):
         raise NotMine()
     schema = data.get("$schema", "")
+    if isinstance(schema, str) and schema.endswith("manufacturers.json"):
+        raise FormatError(path, "$schema", "is the OFL manufacturers list, not a fixture")
     if isinstance(schema, str) and schema.endswith("fixture-redirect.json"):
         raise FormatError(path, "redirectTo", f"is an OFL redirect to {data.get('redirectTo')!r}; open that fixture")
     if not (isinstance(schema, str) and "open-fixture-library" in schema) and "availableChannels" not in data:

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -125,3 +126,73 @@ def test_a_capability_colour_that_is_not_a_name_is_refused(shared):
     doc["availableChannels"]["Blue"]["capability"]["color"] = []
     with pytest.raises(FormatError, match=r"availableChannels\.Blue.*color: expected a non-empty string"):
         profile_from_dict(doc, "bad.json", validate=False)
+
+
+def test_the_schemas_ship_with_the_package_and_are_the_libraries_copy(shared, monkeypatch):
+    monkeypatch.delenv("SHOWRENDER_OFL_SCHEMAS", raising=False)
+    here = ofl_json.schema_dir()
+    assert here == ofl_json.PACKAGED_SCHEMAS and (here / "LICENSE").is_file()
+    theirs = sorted((shared / "libraries/ofl/schemas").glob("*.json"))
+    assert len(theirs) == 10
+    for p in theirs:
+        assert (here / p.name).read_bytes() == p.read_bytes(), p.name
+    assert "MIT License" in (here / "LICENSE").read_text()
+
+
+def test_a_large_library_file_validates_fast_and_once_per_content(shared):
+    import time
+
+    path = shared / "libraries/ofl/fixtures/clay-paky/alpha-spot-qwo-800.json"  # 99 kB, 8 s+ before
+    data = json.loads(path.read_text())
+    ofl_json._validator(str(ofl_json.schema_dir()))  # compiled once per process, not per file
+    ofl_json._VALIDATED.clear()
+    t = time.process_time()
+    assert ofl_json.validate_schema(data, str(path)) is True
+    first = time.process_time() - t
+    t = time.process_time()
+    assert ofl_json.validate_schema(json.loads(path.read_text()), str(path)) is True
+    again = time.process_time() - t
+    assert first < 1.5 and again < first  # CPU seconds; 0.36 s measured on the shared 2-core machine
+
+
+def test_the_fast_validator_still_finds_what_the_schema_forbids(shared):
+    """The discriminator, uniqueItems and the $ref memo keep every error."""
+    raw = json.loads((shared / "libraries/ofl/fixtures/clay-paky/alpha-spot-qwo-800.json").read_text())
+    ofl_json.validate_schema(raw, "ok")
+    bad = json.loads(json.dumps(raw))
+    ch = next(c for c in bad["availableChannels"].values() if "capabilities" in c)
+    ch["capabilities"][1]["speedStart"] = "fast-ish"  # not an entity
+    with pytest.raises(FormatError, match="availableChannels"):
+        ofl_json.validate_schema(bad, "bad")
+    dup = json.loads(json.dumps(raw))
+    key, ch = next((k, c) for k, c in dup["availableChannels"].items() if "capabilities" in c)
+    ch["capabilities"].append(dict(ch["capabilities"][0]))  # capabilities must be unique
+    with pytest.raises(FormatError, match=rf"availableChannels\.{re.escape(key)}\.capabilities.*non-unique"):
+        ofl_json.validate_schema(dup, "dup")
+    unknown = json.loads(json.dumps(raw))
+    ch = next(c for c in unknown["availableChannels"].values() if "capabilities" in c)
+    ch["capabilities"][0]["type"] = "Brightness"  # no such capability type: no branch of the oneOf
+    with pytest.raises(FormatError, match="capabilities.0"):
+        ofl_json.validate_schema(unknown, "unknown")
+
+
+def test_two_dimensional_matrices_name_pixels_as_ofl_does(shared):
+    """OFL names pixels of a [4, 4, 1] matrix '(x, y)': 'Red (1, 1)', not 'Red (1, 1, 1)'."""
+    prof = ofl_json.read(shared / "libraries/ofl/fixtures/american-dj/illusion-dotz-4-4.json")
+    names = {mc.name for m in prof.modes for mc in m.channels}
+    pixel_names = [n for n in names if re.search(r"\(\d+, \d+", n)]
+    assert pixel_names and all(re.search(r"\(\d+, \d+\)$", n) for n in pixel_names), pixel_names[:3]
+    assert any(n.endswith("(4, 4)") for n in pixel_names)
+    from showrender.formats.ofl_json import _default_pixel_key
+
+    assert _default_pixel_key([4, 1, 1], 3, 1, 1) == "3" and _default_pixel_key([1, 1, 5], 1, 1, 2) == "2"
+    assert _default_pixel_key([4, 1, 3], 2, 1, 3) == "(2, 3)" and _default_pixel_key([2, 2, 2], 1, 2, 1) == "(1, 2, 1)"
+
+
+def test_redirects_and_the_manufacturers_list_are_refused_with_the_right_reason(shared):
+    fixtures = shared / "libraries/ofl/fixtures"
+    redirect = next(p for p in sorted(fixtures.rglob("*.json")) if "fixture-redirect" in p.read_text()[:400])
+    with pytest.raises(FormatError, match="is an OFL redirect to"):
+        ofl_json.read(redirect)
+    with pytest.raises(FormatError, match="manufacturers list, not a fixture"):
+        ofl_json.read(fixtures / "manufacturers.json")
