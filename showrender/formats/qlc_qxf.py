@@ -41,6 +41,14 @@ _COLORS = {"Red": "Red", "Green": "Green", "Blue": "Blue", "White": "White", "Am
            "WarmWhite": "Warm White", "ColdWhite": "Cold White"}
 
 
+# Channel presets whose coarse and fine bytes belong together (QLC+ pairs them by preset family)
+_PRESET_FAMILY = {
+    "BeamZoomSmallBig": "BeamZoom", "BeamZoomBigSmall": "BeamZoom",
+    "BeamFocusNearFar": "BeamFocus", "BeamFocusFarNear": "BeamFocus",
+    "ShutterIrisMinToMax": "ShutterIris", "ShutterIrisMaxToMin": "ShutterIris",
+}
+
+
 def _local(tag: str) -> str:
     return tag.rsplit("}", 1)[-1]
 
@@ -72,6 +80,11 @@ class _Reader:
     def __init__(self, root, source: str):
         self.root = root
         self.source = source
+        self.warnings: list[str] = []
+
+    def warn(self, text: str) -> None:
+        if text not in self.warnings:
+            self.warnings.append(text)
 
     def fail(self, where: str, msg: str):
         raise FormatError(self.source, where, msg)
@@ -145,7 +158,9 @@ class _Reader:
             if not name:
                 self.fail(f"{where}@Name", "a channel needs a Name")
             if name in channels:
-                self.fail(f"{where}@Name", f"channel {name!r} defined twice")
+                # QLC+ keeps both and every lookup by name finds the first
+                self.warn(f"{where}@Name: channel {name!r} defined twice; the first definition is used")
+                continue
             ch, function, fine = self.channel(node, name, where)
             channels[name] = ch
             (fine_info if fine else coarse_info)[name] = function
@@ -176,6 +191,7 @@ class _Reader:
             categories=tuple(t.text for t in _kids(self.root, "Type") if t.text),
             source=self.source,
             format="qlc-qxf",
+            warnings=tuple(self.warnings),
         )
 
     @staticmethod
@@ -194,19 +210,40 @@ class _Reader:
         if len(entries) > 512:
             self.fail(where, f"{len(entries)} channels do not fit a DMX universe (512)")
         slots: dict[int, str] = {}
+        spaced = {}
+        for key in channels:
+            spaced.setdefault(" ".join(key.split()), []).append(key)
+        unknown: dict[int, str] = {}
         for j, e in enumerate(entries):
             number = self.int_attr(e, "Number", f"{where}.Channel[{j}]", 0, 511)
-            cname = (e.text or "").strip()
-            if cname not in channels:
-                self.fail(f"{where}.Channel[{j}]", f"unknown channel {cname!r} in mode {name!r}")
-            if number in slots:
+            if number in slots or number in unknown:
                 self.fail(f"{where}.Channel[{j}]@Number", f"channel number {number} used twice")
+            # QLC+ matches the text exactly (QLCFixtureDef::channel); files of its own library
+            # name a channel with a trailing space in one place and without in another
+            text = e.text or ""
+            cname = text if text in channels else None
+            if cname is None:
+                near = spaced.get(" ".join(text.split()), [])
+                if len(near) == 1:
+                    cname = near[0]
+                    self.warn(f"{where}.Channel[{j}]: mode {name!r} names channel {text!r}, defined as "
+                              f"{cname!r}; matched ignoring spaces")
+            if cname is None:
+                # QLC+ drops the slot and shifts the rest; the fixture still occupies it
+                unknown[number] = text.strip()
+                self.warn(f"{where}.Channel[{j}]: mode {name!r} names unknown channel {text.strip()!r}; "
+                          f"DMX channel {number + 1} left unused")
+                continue
             slots[number] = cname
-        if slots and sorted(slots) != list(range(len(slots))):
-            self.fail(where, f"channel numbers are not 0..{len(slots) - 1}")
+        count = len(slots) + len(unknown)
+        if count and sorted([*slots, *unknown]) != list(range(count)):
+            self.fail(where, f"channel numbers are not 0..{count - 1}")
         coarse_for = {f: c for c, fs in fine_of.items() for f in fs}
         out = []
-        for offset in range(len(slots)):
+        for offset in range(count):
+            if offset in unknown:
+                out.append(ModeChannel(offset=offset, channel=None, label=unknown[offset]))
+                continue
             cname = slots[offset]
             if cname in paired:
                 coarse = coarse_for[cname]
@@ -242,39 +279,69 @@ class _Reader:
         return Channel(key=name, name=name, capabilities=caps, default_value=dv), gname, byte == 1
 
     def channel_preset(self, preset: str, name: str) -> tuple[tuple[Capability, ...], str, bool]:
+        """The capabilities of a QLC+ channel preset (QLCChannel::Preset, QLC+ 4.12+), its
+        function family (to pair fine bytes with) and whether it is a fine byte.
+
+        Every preset QLC+ defines is mapped; docs/fixtures.md lists what each becomes.
+        """
         fine = preset.endswith("Fine")
         base = preset[:-4] if fine else preset
+        family = _PRESET_FAMILY.get(base, base)
         lens = self.lens or (None, None)
-        if base == "IntensityDimmer" or base == "IntensityMasterDimmer":
-            return (_whole("Intensity"),), base, fine
+
+        def whole(kind, **props):
+            return (_whole(kind, **props),), family, fine
+
+        if base in ("IntensityDimmer", "IntensityMasterDimmer"):
+            return whole("Intensity")
         if base.startswith("Intensity") and base[9:] in _COLORS:
-            return (_whole("ColorIntensity", color=_COLORS[base[9:]]),), base, fine
-        if base in ("PositionPan", "PositionTilt"):
-            kind = "Pan" if base == "PositionPan" else "Tilt"
+            return whole("ColorIntensity", color=_COLORS[base[9:]])
+        if base in ("IntensityHue", "IntensitySaturation", "IntensityLightness", "IntensityValue"):
+            self.warn(f"channel {name!r}: {preset} (HSL/HSV colour) is not modelled; it has no effect")
+            return whole("Generic")
+        if base in ("PositionPan", "PositionTilt", "PositionXAxis", "PositionYAxis"):
+            kind = "Pan" if base in ("PositionPan", "PositionXAxis") else "Tilt"
             top = self.pan_max if kind == "Pan" else self.tilt_max
             if top:
-                return (_whole(kind, angle=(Entity(0.0, "deg"), Entity(top, "deg"))),), base, fine
-            return (_whole(kind),), base, fine
-        if base in ("BeamZoomSmallBig", "BeamZoomBigSmall"):
+                return whole(kind, angle=(Entity(0.0, "deg"), Entity(top, "deg")))
+            return whole(kind)
+        if base.startswith("Speed"):  # SpeedPan/SpeedTilt/SpeedPanTilt SlowFast|FastSlow
+            ends = (Entity(keyword="slow"), Entity(keyword="fast"))
+            return whole("PanTiltSpeed", speed=ends if base.endswith("SlowFast") else ends[::-1])
+        if base in ("ShutterStrobeSlowFast", "ShutterStrobeFastSlow"):
+            # 0 is "strobe off" (QLC+ itself shows an open beam there), then the strobe range
+            ends = (Entity(keyword="slow"), Entity(keyword="fast"))
+            return ((Capability((0, 0), "ShutterStrobe", extra={"shutterEffect": "Open"}),
+                     Capability((1, 255), "ShutterStrobe",
+                                props={"speed": ends if base.endswith("SlowFast") else ends[::-1]},
+                                extra={"shutterEffect": "Strobe"})), family, fine)
+        if base in ("BeamZoomSmallBig", "BeamZoomBigSmall", "BeamZoom"):
             small, big = ((Entity(lens[0], "deg"), Entity(lens[1], "deg")) if lens[0] is not None
                           else (Entity(keyword="narrow"), Entity(keyword="wide")))
-            ends = (small, big) if base == "BeamZoomSmallBig" else (big, small)
-            return (_whole("Zoom", angle=ends),), base, fine
-        if base in ("BeamFocusNearFar", "BeamFocusFarNear"):
+            return whole("Zoom", angle=(big, small) if base == "BeamZoomBigSmall" else (small, big))
+        if base in ("BeamFocusNearFar", "BeamFocusFarNear", "BeamFocus"):
             ends = (Entity(keyword="near"), Entity(keyword="far"))
-            return (_whole("Focus", distance=ends if base == "BeamFocusNearFar" else ends[::-1]),), base, fine
-        if base == "ShutterIrisMaxToMin" or base == "ShutterIrisMinToMax":
+            return whole("Focus", distance=ends[::-1] if base == "BeamFocusFarNear" else ends)
+        if base in ("ShutterIrisMaxToMin", "ShutterIrisMinToMax", "ShutterIris"):
             ends = (Entity(keyword="open"), Entity(keyword="closed"))
-            return (_whole("Iris", openPercent=ends if base.endswith("MaxToMin") else ends[::-1]),), base, fine
-        if base == "ColorCTOMixer":
-            return (self.cto(),), base, fine
+            return whole("Iris", openPercent=ends[::-1] if base == "ShutterIrisMinToMax" else ends)
+        if base in ("ColorCTOMixer", "ColorCTCMixer"):
+            return (self.cto(),), family, fine
         if base == "ColorCTBMixer":
-            return (_whole("ColorTemperature", colorTemperature=(Entity(self.lamp_k or 3200, "K"), Entity(8000.0, "K"))),), base, fine
+            return whole("ColorTemperature", colorTemperature=(Entity(self.lamp_k or 3200, "K"), Entity(8000.0, "K")))
         if base == "GoboIndex":
-            return (_whole("WheelSlotRotation", angle=(Entity(0.0, "deg"), Entity(360.0, "deg"))),), base, fine
+            return whole("WheelSlotRotation", angle=(Entity(0.0, "deg"), Entity(360.0, "deg")))
+        if base in ("PrismRotationSlowFast", "PrismRotationFastSlow"):
+            ends = (Entity(keyword="slow CW"), Entity(keyword="fast CW"))
+            return whole("PrismRotation", speed=ends if base.endswith("SlowFast") else ends[::-1])
         if base == "NoFunction":
-            return (_whole("NoFunction"),), base, fine
-        return (_whole("Generic"),), base, fine
+            return whole("NoFunction")
+        if base in ("ColorMacro", "ColorWheel", "GoboWheel", "ColorRGBMixer"):
+            # a wheel or mixer channel whose file lists no slots: nothing to map the values to
+            self.warn(f"channel {name!r}: {preset} without capabilities; its slots are unknown, so it has no effect")
+            return whole("Generic")
+        self.warn(f"channel {name!r}: unknown QLC+ preset {preset!r}; it has no effect")
+        return whole("Generic")
 
     def cto(self) -> Capability:
         start = self.lamp_k or 6500.0
@@ -351,6 +418,11 @@ class _Reader:
                               extra={"shutterEffect": effect, "randomTiming": "Random" in preset}, comment=text)
         if preset in ("ColorMacro", "ColorDoubleMacro") and res1:
             colors = tuple(x for x in (res1, res2 if preset == "ColorDoubleMacro" else None) if x)
+            if all(x.lower() == "#000000" for x in colors):
+                # "Black" on a colour macro channel is its "no macro" value (LED fixtures mix
+                # with their emitters there); a black filter would be a shutter, not a colour
+                return Capability(rng, "WheelSlot", props={"slotNumber": (Entity(1.0), Entity(1.0))},
+                                  extra={"wheel": wheel_name}, comment=text)
             if all(re.fullmatch(r"#[0-9a-fA-F]{6}", x) for x in colors):
                 n = slot_number(WheelSlot(type="Color", name=text or None, colors=tuple(x.lower() for x in colors)))
                 return Capability(rng, "WheelSlot", props={"slotNumber": (Entity(n), Entity(n))},
@@ -373,9 +445,30 @@ class _Reader:
         if group == "Intensity" and colour in _COLORS:
             return Capability(rng, "ColorIntensity", extra={"color": _COLORS[colour]}, comment=text)
         if group == "Intensity" and not preset:
-            return Capability(rng, "Intensity", comment=text)
+            # a dimmer channel that also blacks out, strobes or snaps to full over parts of its range
+            # (QLC+ files put programs and shutters in the Intensity group too: read the text)
+            if rng == (0, 255) or re.search(r"dim|intens|brightness|fade|level|%", low):
+                return Capability(rng, "Intensity", comment=text)
+            if re.search(r"strob", low):
+                return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Strobe"}, comment=text)
+            if re.search(r"\b(closed?|black[- ]?out|off|dark)\b", low):
+                return Capability(rng, "Intensity", props={"brightness": (Entity(0.0, "%"), Entity(0.0, "%"))},
+                                  comment=text)
+            if re.search(r"\b(open|full|on)\b", low):
+                return Capability(rng, "Intensity", props={"brightness": (Entity(100.0, "%"), Entity(100.0, "%"))},
+                                  comment=text)
+            if low in ("", "no function", "nothing"):
+                return Capability(rng, "NoFunction", comment=text)
+            return Capability(rng, "Generic", comment=text)
+        if group in ("Pan", "Tilt") and re.search(r"\b(control|mode|speed|macro|time|reset)\b", name, re.I):
+            return Capability(rng, "Generic", comment=text)  # a Pan-group setting, not a position
         if group in ("Pan", "Tilt"):
-            return Capability(rng, group, comment=text)
+            # QLC+ maps a position channel's value linearly over the whole range, whatever
+            # the capability texts say: each range is its share of PanMax/TiltMax
+            top = self.pan_max if group == "Pan" else self.tilt_max
+            ends = ((Entity(rng[0] / 255 * top, "deg"), Entity(rng[1] / 255 * top, "deg")) if top
+                    else (Entity(rng[0] / 255 * 100, "%"), Entity(rng[1] / 255 * 100, "%")))
+            return Capability(rng, group, props={"angle": ends}, comment=text)
         if group == "Prism" and "prism" in low and not re.search(r"\b(no|open|off|out)\b", low):
             return Capability(rng, "Prism", comment=text)
         if preset.startswith("Reset") or preset.startswith("Lamp") or group == "Maintenance":

@@ -1,0 +1,117 @@
+"""QLC+ fixture definitions: names matched as QLC+ matches them, every channel preset, warnings."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from showrender.dmx.model import BeamTarget, FixtureModel
+from showrender.formats import qlc_qxf
+
+# every channel preset of QLCChannel::Preset (QLC+ 4.12+, engine/src/qlcchannel.h), without Custom
+# and LastPreset; docs/fixtures.md lists what each becomes
+QLC_PRESETS = """
+IntensityMasterDimmer IntensityMasterDimmerFine IntensityDimmer IntensityDimmerFine IntensityRed IntensityRedFine
+IntensityGreen IntensityGreenFine IntensityBlue IntensityBlueFine IntensityCyan IntensityCyanFine IntensityMagenta
+IntensityMagentaFine IntensityYellow IntensityYellowFine IntensityAmber IntensityAmberFine IntensityWhite
+IntensityWhiteFine IntensityUV IntensityUVFine IntensityIndigo IntensityIndigoFine IntensityLime IntensityLimeFine
+IntensityHue IntensityHueFine IntensitySaturation IntensitySaturationFine IntensityLightness IntensityLightnessFine
+IntensityValue IntensityValueFine PositionPan PositionPanFine PositionTilt PositionTiltFine PositionXAxis
+PositionYAxis SpeedPanSlowFast SpeedPanFastSlow SpeedTiltSlowFast SpeedTiltFastSlow SpeedPanTiltSlowFast
+SpeedPanTiltFastSlow ColorMacro ColorWheel ColorWheelFine ColorRGBMixer ColorCTOMixer ColorCTCMixer ColorCTBMixer
+GoboWheel GoboWheelFine GoboIndex GoboIndexFine ShutterStrobeSlowFast ShutterStrobeFastSlow ShutterIrisMinToMax
+ShutterIrisMaxToMin ShutterIrisFine BeamFocusNearFar BeamFocusFarNear BeamFocusFine BeamZoomSmallBig
+BeamZoomBigSmall BeamZoomFine PrismRotationSlowFast PrismRotationFastSlow NoFunction
+""".split()
+# presets with nothing physical to map to: HSL/HSV mixing and wheels whose file lists no slots
+UNMODELLED = {"IntensityHue", "IntensitySaturation", "IntensityLightness", "IntensityValue", "ColorMacro",
+              "ColorWheel", "GoboWheel", "ColorRGBMixer"}
+
+
+def _lib(shared, rel):
+    return shared / "libraries" / "qlcplus" / rel
+
+
+def test_names_with_a_trailing_space_match_exactly_as_qlc_does(shared):
+    """Library files name a channel 'Red ' (definition and mode alike); the reader stripped
+    the mode's text only, and refused the file whole."""
+    prof = qlc_qxf.read(_lib(shared, "Elation/Elation-OPTI-TRI-30.qxf"))
+    assert [mc.name for mc in prof.mode("3 Channel").channels][:1] == ["Red "]
+    prof = qlc_qxf.read(_lib(shared, "Martin/Martin-ERA-300-Profile.qxf"))  # 'Dimmer Fine '
+    mode = prof.mode("21 Channel")
+    assert mode.bytes_of("Dimmer")[1:] == [2] and not prof.warnings
+    # a name defined twice: the first definition, as QLC+'s lookup finds it
+    prof = qlc_qxf.read(_lib(shared, "Stairville/Stairville-LED-PAR56-MKII-RGBA.qxf"))
+    assert any("'Mode' defined twice" in w for w in prof.warnings)
+
+
+def test_every_library_file_with_a_spaced_channel_name_loads(shared):
+    spaced = []
+    for path in sorted((shared / "libraries" / "qlcplus").rglob("*.qxf")):
+        text = path.read_text(encoding="utf-8", errors="replace")
+        if re.search(r'<Channel Name="(\s[^"]*|[^"]*\s)"', text):
+            spaced.append(path.name)
+            prof = qlc_qxf.read(path)
+            assert all(m.footprint for m in prof.modes)
+    assert len(spaced) >= 15, spaced
+
+
+def _preset_file(tmp_path, preset):
+    p = tmp_path / f"{preset}.qxf"
+    p.write_text(f"""<?xml version="1.0" encoding="UTF-8"?>
+<!DOCTYPE FixtureDefinition>
+<FixtureDefinition xmlns="http://www.qlcplus.org/FixtureDefinition">
+ <Manufacturer>Test</Manufacturer><Model>{preset}</Model><Type>Other</Type>
+ <Channel Name="A" Preset="{preset}"/>
+ <Mode Name="m"><Channel Number="0">A</Channel></Mode>
+ <Physical><Lens DegreesMin="10" DegreesMax="40"/><Focus PanMax="540" TiltMax="270"/></Physical>
+</FixtureDefinition>""")
+    return p
+
+
+@pytest.mark.parametrize("preset", QLC_PRESETS)
+def test_every_qlc_channel_preset_is_mapped(tmp_path, preset):
+    prof = qlc_qxf.read(_preset_file(tmp_path, preset))
+    caps = [c for ch in prof.channels.values() for c in ch.capabilities]
+    kinds = {c.type for c in caps}
+    base = preset[:-4] if preset.endswith("Fine") else preset
+    if base in UNMODELLED:
+        assert kinds == {"Generic"} and prof.warnings, (preset, kinds)
+    else:
+        assert "Generic" not in kinds and not prof.warnings, (preset, kinds, prof.warnings)
+    FixtureModel(prof).evaluate(bytes([0])), FixtureModel(prof).evaluate(bytes([255]))
+
+
+def test_shutter_strobe_preset_strobes_slow_to_fast_and_is_open_at_zero(shared):
+    prof = qlc_qxf.read(_lib(shared, "TSSS/TSSS-XL35.qxf"))  # Strobe Speed: ShutterStrobeSlowFast
+    m = FixtureModel(prof)
+    off = m.mode.bytes_of("Strobe Speed")[0]
+    dmx = bytearray(m.defaults())
+    assert m.evaluate(dmx).shutter == "open"
+    dmx[off] = 255
+    fast = m.evaluate(dmx)
+    dmx[off] = 1
+    slow = m.evaluate(dmx)
+    assert fast.shutter == slow.shutter == "strobe" and fast.strobe_hz > slow.strobe_hz > 0
+
+
+def test_a_position_channel_with_several_ranges_maps_linearly_and_heads_move_together(shared):
+    prof = qlc_qxf.read(_lib(shared, "Martin/Martin-EFX-600.qxf"))  # Tilt ranges 0-1, 2-63, ...
+    m = FixtureModel(prof, "Normal")
+    state = m.evaluate(m.encode(BeamTarget(tilt_deg=90))[0])
+    assert state.tilt_deg == pytest.approx(90, abs=m.tilt_range / 255)
+    prof = qlc_qxf.read(_lib(shared, "American_DJ/American-DJ-Event-Bar-Q4.qxf"))  # four heads
+    m = FixtureModel(prof, "12 Channel Mode")
+    dmx, _ = m.encode(BeamTarget(pan_deg=90))
+    pans = [dmx[m.mode.bytes_of(f"Pan (Head {i})")[0]] for i in range(1, 5)]
+    assert len(set(pans)) == 1 and m.evaluate(dmx).pan_deg == pytest.approx(90, abs=m.pan_range / 255)
+
+
+def test_intensity_group_ranges_read_by_their_text(shared):
+    prof = qlc_qxf.read(_lib(shared, "Contest/Contest-Tri4U.qxf"))  # Black-out / Dimmer / Strobe / Full-on
+    m = FixtureModel(prof, "4 Ch mode")
+    state = m.evaluate(m.encode(BeamTarget(intensity=1.0))[0])
+    assert state.intensity * state.shutter_factor() == pytest.approx(1.0)
+    ch = prof.channels["Dimmer & Strobe"]
+    assert [c.type for c in ch.capabilities] == ["Intensity", "Intensity", "ShutterStrobe", "Intensity"]
