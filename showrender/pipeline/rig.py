@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from showrender.dmx.model import BeamState, FixtureModel
+from showrender.dmx.model import BeamState, FixtureModel, imageless_gobo_slots
 from showrender.model.look import Look
 from showrender.model.show import Show
 from showrender.pipeline.playback import Levels
@@ -50,12 +50,29 @@ class Rig:
         media: fixture id -> a MediaGobo (see showrender.formats.media) or None.
     """
 
-    def __init__(self, show: Show, models: dict[str, FixtureModel], lights: dict[str, float], media=None):
+    def __init__(self, show: Show, models: dict[str, FixtureModel], lights: dict[str, float], media=None,
+                 gobos=None):
         self.show = show
         self.models = models
         self.fixtures = [fx for fx in show.patch if fx.light is not None and fx.light in lights]
         self.pass_intensity = lights
         self.media = media or {}
+        self.warnings: list[str] = []
+        # gobo slots with neither an image nor a venue gobo of their name render open (a named
+        # slot whose pattern is unknown), with one warning per fixture naming them
+        self._open_slots: dict[str, set[tuple[str, int]]] = {}
+        if gobos is not None:
+            names = set(gobos)
+            for fx in self.fixtures:
+                missing = [(w, n, label) for w, n, label in imageless_gobo_slots(models[fx.id].profile)
+                           if label not in names]
+                if missing:
+                    self._open_slots[fx.id] = {(w, n) for w, n, _ in missing}
+                    listed = ", ".join(f"{label!r} ({w} slot {n})" for w, n, label in missing)
+                    self.warnings.append(
+                        f"{fx.id}: gobo slot(s) {listed} of {fx.profile} have no image: rendered as an open beam; "
+                        f"give one an image in the venue's gobos, e.g. \"gobos\": {{\"{missing[0][2]}\": "
+                        f"\"gobos/<file>.png\"}} in venue.json")
         self.exposure = show.render.shutter_deg / 360.0 / show.fps
         self._memo: dict[tuple[str, bytes], BeamState] = {}
 
@@ -98,6 +115,8 @@ class Rig:
             b = self.beam(fx.id, self.fixture_slots(levels, fx))
             pi = self.pass_intensity[fx.light]
             state = b.to_light_state(pi, time_s=mid)
+            if b.gobos and (b.gobos[0].wheel, b.gobos[0].slot) in self._open_slots.get(fx.id, ()):
+                state = replace(state, gobo=None, gobo_rotation_deg=0.0)
             shutter = 0.0 if b.shutter == "closed" else (
                 strobe_open_fraction(b.strobe_hz, t, exposure) if b.shutter == "strobe" else 1.0)
             state = replace(state, intensity=b.intensity * shutter * b.output_cd / pi)

@@ -177,9 +177,9 @@ def prepare(show: Show, opts: RenderOptions) -> Prepared:
     positions = {l.id: l.position for l in venue.spec.lights}
     models = fixture_models(show, positions)
     media = {m.fixture: MediaGobo(m.fixture, m.path, venue, m.loop, m.start_s) for m in show.media}
-    rig = Rig(show, models, {l.id: l.pass_intensity for l in venue.spec.lights}, media)
+    rig = Rig(show, models, {l.id: l.pass_intensity for l in venue.spec.lights}, media, gobos=venue.spec.gobos)
     fps = opts.fps or show.fps
-    warnings = []
+    warnings = list(rig.warnings)
     for fid, model in models.items():
         warnings += [f"{fid}: {w}" for w in model.warnings]
     if show.cues:
