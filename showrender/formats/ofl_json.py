@@ -299,6 +299,13 @@ class _Reader:
 
     # -- wheels --------------------------------------------------------------
 
+    def slot_warnings(self, wheels: dict[str, Wheel]) -> None:
+        for name, wheel in wheels.items():
+            for i, slot in enumerate(wheel.slots):
+                if slot.type == "Gobo" and slot.resource is not None and slot.image is None:
+                    self.warnings.append(f"wheels.{name}.slots[{i}].resource: gobo image {slot.resource!r} not found "
+                                         "beside the library; the slot renders open unless the venue names it")
+
     def wheels(self) -> dict[str, Wheel]:
         out = {}
         raw = self.obj(self.data.get("wheels", {}), "wheels")
@@ -374,6 +381,8 @@ class _Reader:
                 self.fail(f"{where}.dmxRange", f"start {lo} is after end {hi}")
         props: dict[str, tuple[Entity, Entity]] = {}
         extra: dict[str, Any] = {}
+        if isinstance(c.get("helpWanted"), str):  # OFL's own mark of a figure its authors doubt
+            self.warnings.append(f"{where}: OFL asks for help here: {c['helpWanted']}")
         for key, val in c.items():
             if key in ("type", "dmxRange", "comment", "helpWanted", "menuClick", "switchChannels"):
                 continue
@@ -600,6 +609,7 @@ class _Reader:
                     if target not in targets:
                         targets.append(target)
         wheels = self.wheels()
+        self.slot_warnings(wheels)
         modes = []
         seen_names = set()
         for i, m in enumerate(self.arr(d["modes"], "modes")):
@@ -613,6 +623,9 @@ class _Reader:
         physical = self.physical(d.get("physical"), "physical") or Physical()
         physical = Physical(**{**physical.__dict__, **_ranges_from_channels(channels)})
         cats = d.get("categories", [])
+        for i, mode in enumerate(modes):
+            if mode.footprint == 0:
+                self.warnings.append(f"modes[{i}]: mode {mode.name!r} has no channels")
         return FixtureProfile(
             name=name,
             manufacturer="",

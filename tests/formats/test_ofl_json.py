@@ -196,3 +196,16 @@ def test_redirects_and_the_manufacturers_list_are_refused_with_the_right_reason(
         ofl_json.read(redirect)
     with pytest.raises(FormatError, match="manufacturers list, not a fixture"):
         ofl_json.read(fixtures / "manufacturers.json")
+
+
+def test_importer_warnings_are_carried_to_the_profile_and_the_model(shared):
+    from showrender.dmx.model import FixtureModel
+    from showrender.formats import qlc_qxf
+
+    prof = ofl_json.read(shared / "libraries/ofl/fixtures/chauvet-professional/vesuvio-rgba.json")
+    assert any("availableChannels.Strobe.capability: OFL asks for help here: At which DMX values" in w
+               for w in prof.warnings), prof.warnings
+    model = FixtureModel(prof)
+    assert any("Vesuvio" in w and "asks for help" in w for w in model.warnings)
+    qlc = qlc_qxf.read(shared / "libraries/qlcplus/Stairville/Stairville-LED-PAR56-MKII-RGBA.qxf")
+    assert any("defined twice" in w for w in FixtureModel(qlc).warnings)
