@@ -579,9 +579,12 @@ class _Reader:
             self.fail("modes", "an OFL fixture needs 'modes'")
         raw_channels: dict[str, Any] = dict(self.obj(d.get("availableChannels", {}), "availableChannels"))
         templ, keys, positions, groups, templ_pixel = self.expand_matrix()
-        for k, v in templ.items():
+        for k, v in list(templ.items()):
             if k in raw_channels:
-                self.fail(f"templateChannels.{k}", f"resolves to {k!r}, which availableChannels already has")
+                # a group key can spell an available channel ('$pixelKey Dimmer' for the group
+                # 'Master' is 'Master Dimmer'): OFL finds the available channel first
+                del templ[k]
+                continue
             raw_channels[k] = v
         if not raw_channels:
             self.fail("availableChannels", "the fixture defines no channels")

@@ -209,3 +209,10 @@ def test_importer_warnings_are_carried_to_the_profile_and_the_model(shared):
     assert any("Vesuvio" in w and "asks for help" in w for w in model.warnings)
     qlc = qlc_qxf.read(shared / "libraries/qlcplus/Stairville/Stairville-LED-PAR56-MKII-RGBA.qxf")
     assert any("defined twice" in w for w in FixtureModel(qlc).warnings)
+
+
+def test_a_template_that_spells_an_available_channel_is_that_channel(shared):
+    """bt-ledrotor's '$pixelKey Dimmer' for the group 'Master' is its 'Master Dimmer' (was refused)."""
+    prof = ofl_json.read(shared / "libraries/ofl/fixtures/briteq/bt-ledrotor.json")
+    assert [m.footprint for m in prof.modes] == [5, 12, 33]
+    assert prof.channels["Master Dimmer"].pixel is None
