@@ -23,6 +23,7 @@ from showrender.dmx.model import BeamState, FixtureModel, imageless_gobo_slots
 from showrender.model.look import Look
 from showrender.model.show import Show
 from showrender.pipeline.playback import Levels
+from showrender.profiles import builtin_path
 
 
 def strobe_open_fraction(hz: float, t0: float, exposure: float) -> float:
@@ -68,6 +69,8 @@ class Rig:
                            if label not in names]
                 if missing:
                     self._open_slots[fx.id] = {(w, n) for w, n, _ in missing}
+                    if builtin_path(fx.profile) is not None:
+                        continue  # the built-ins' slots are named for venue gobos by design (docs/fixtures.md)
                     listed = ", ".join(f"{label!r} ({w} slot {n})" for w, n, label in missing)
                     self.warnings.append(
                         f"{fx.id}: gobo slot(s) {listed} of {fx.profile} have no image: rendered as an open beam; "
