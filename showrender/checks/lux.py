@@ -39,49 +39,27 @@ All maths is torch, vectorised over states x marks x receivers.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
-from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
-from showrender.kernel.camera import camera_basis
+from showrender.kernel.camera import pixel_footprint, project_points
+from showrender.kernel.illuminance import LUMA, illuminance
 from showrender.model.look import Look
 from showrender.pipeline.looks import beam_params, light_slots
 from showrender.pipeline.venue import Venue
 from showrender.checks.states import ShowStates
 
-LUMA = (0.2126, 0.7152, 0.0722)  # Rec.709 luminance weights: photometric share of linear RGB
 RECEIVERS = ("horizontal", "vertical")
 
 
 def project(points: torch.Tensor, camera) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """World points to continuous pixel coordinates (FORMATS.md camera).
-
-    Args:
-        points: (..., 3) world, metres.
-        camera: a :class:`~showrender.model.venue.Camera`.
-
-    Returns:
-        col, row: (...) pixel coordinates, pixel (i, j) spans [i, i+1) x [j, j+1);
-        depth: (...) distance along the view axis (<= 0 behind the camera).
-    """
-    pos = torch.tensor(camera.position, dtype=torch.float64)
-    fwd, right, up = camera_basis(pos, torch.tensor(camera.look_at, dtype=torch.float64),
-                                  torch.tensor(camera.up, dtype=torch.float64))
-    tan_half = math.tan(math.radians(camera.fov_deg) / 2.0)
-    if camera.fov_axis == "x":
-        tan_x, tan_y = tan_half, tan_half * camera.height / camera.width
-    else:
-        tan_x, tan_y = tan_half * camera.width / camera.height, tan_half
-    v = points.double() - pos
-    depth = v @ fwd
-    z = depth.clamp_min(1e-9)
-    sx, sy = (v @ right) / z, (v @ up) / z
-    col = (sx / tan_x + 1.0) * 0.5 * camera.width
-    row = (1.0 - sy / tan_y) * 0.5 * camera.height
-    return col, row, depth
+    """World points (..., 3) to (col, row, depth) in the venue camera: :func:`~showrender.kernel.camera.project_points`."""
+    f64 = torch.float64
+    return project_points(points, torch.tensor(camera.position, dtype=f64), torch.tensor(camera.look_at, dtype=f64),
+                          torch.tensor(camera.up, dtype=f64), camera.fov_deg, camera.width, camera.height,
+                          camera.fov_axis)
 
 
 def pass_visibility(venue: Venue, points: torch.Tensor, tolerance_px: float = 2.0,
@@ -112,13 +90,11 @@ def pass_visibility(venue: Venue, points: torch.Tensor, tolerance_px: float = 2.
     col, row, depth = project(points, cam)
     c, r = col.floor().long(), row.floor().long()
     inside = (depth > 0) & (c >= 1) & (c < cam.width - 1) & (r >= 1) & (r < cam.height - 1)
-    tan_x = math.tan(math.radians(cam.fov_deg) / 2.0) if cam.fov_axis == "x" else \
-        math.tan(math.radians(cam.fov_deg) / 2.0) * cam.width / cam.height
     light_pos = torch.tensor([l.position for l in venue.spec.lights], dtype=torch.float64)
     pass_cd = torch.tensor([l.pass_intensity for l in venue.spec.lights], dtype=torch.float64)
     for i in torch.nonzero(inside).flatten().tolist():
         ci, ri = int(c[i]), int(r[i])
-        footprint = float(depth[i]) * 2.0 * tan_x / cam.width
+        footprint = float(pixel_footprint(depth[i], cam.fov_deg, cam.width, cam.height, cam.fov_axis))
         seen = venue.positions[ri, ci].double()
         off = seen - points[i].double()
         near = float(off.norm()) <= max(0.02, tolerance_px * footprint)
@@ -222,43 +198,6 @@ def shadow_factors(venue: Venue, geom: MarkGeometry, visibility: dict | None = N
                         v = 1.0
                     out[li, mi, ri] = float(v)
     return out, assumed
-
-
-def illuminance(points: torch.Tensor, normals: torch.Tensor, light_pos: torch.Tensor, candela_rgb: torch.Tensor,
-                frame: torch.Tensor, half_angle: torch.Tensor, cos_half: torch.Tensor, tan_half: torch.Tensor,
-                inv_soft_width: torch.Tensor, gobo: torch.Tensor, gobos: torch.Tensor | None,
-                sigma_t: float, shadow: torch.Tensor) -> torch.Tensor:
-    """Lux at receivers from N beams.
-
-    Args:
-        points, normals: (P, 3) receivers, world metres and unit normals.
-        light_pos: (N, 3) fixture positions.
-        candela_rgb: (N, 3) on-axis candela of each linear RGB channel (intensity
-            x pass_intensity x colour); the photometric value is their Rec.709 luminance.
-        frame: (N, 3, 3) rows right, up, forward of the gobo frame.
-        half_angle, cos_half, tan_half, inv_soft_width: (N,) the beam (kernel conventions).
-        gobo: (N,) long into ``gobos`` (G, S, S, C), 0 = open; ``gobos`` None: all open.
-        sigma_t: fog extinction, 1/m.
-        shadow: (N, P) shadow factor in [0, 1].
-
-    Returns:
-        (N, P) lux.
-    """
-    rel = points[None].float() - light_pos[:, None].float()  # (N, P, 3) light -> receiver
-    d2 = (rel * rel).sum(-1).clamp_min(1e-12)
-    d = d2.sqrt()
-    local = torch.einsum("npc,nkc->npk", rel, frame.float())
-    mask = beam_mask(local[..., 2] / d, half_angle[:, None], inv_soft_width[:, None], cos_half[:, None])
-    luma = torch.tensor(LUMA, dtype=torch.float32, device=rel.device)
-    if gobos is not None and bool((gobo > 0).any()):
-        u, v = gobo_uv(local[..., 0], local[..., 1], local[..., 2], tan_half[:, None])
-        pattern = sample_gobo(gobos, gobo[:, None].expand_as(u), u, v)  # (N, P, C)
-        photometric = (pattern * candela_rgb[:, None, :] * luma).sum(-1) if pattern.shape[-1] == 3 else \
-            pattern[..., 0] * (candela_rgb @ luma)[:, None]
-    else:
-        photometric = (candela_rgb @ luma)[:, None].expand_as(d)
-    cos = (-(rel * normals[None].float()).sum(-1) / d).clamp_min(0.0)
-    return photometric * mask * cos / d2 * torch.exp(-sigma_t * d) * shadow
 
 
 @dataclass

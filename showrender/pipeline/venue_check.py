@@ -10,15 +10,16 @@ pixel centres (FORMATS.md camera).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from showrender.errors import ShowrenderError
 from showrender.formats.exr import read_exr
 from showrender.formats.venue_json import read_venue_json
+from showrender.kernel.camera import project_points
 from showrender.model.venue import Camera, VenueSpec
 
 
@@ -49,21 +50,17 @@ class CheckReport:
 
 
 def project(camera: Camera, point) -> tuple[float, float, float] | None:
-    """Pixel coordinates (x, y, continuous; pixel i spans [i, i+1)) and distance (m) of a world point, or None behind."""
-    pos = np.asarray(camera.position, float)
-    fwd = np.asarray(camera.look_at, float) - pos
-    fwd /= np.linalg.norm(fwd)
-    right = np.cross(fwd, camera.up)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    t = math.tan(math.radians(camera.fov_deg) / 2)
-    tx, ty = (t, t * camera.height / camera.width) if camera.fov_axis == "x" else (t * camera.width / camera.height, t)
-    v = np.asarray(point, float) - pos
-    z = float(v @ fwd)
-    if z <= 0:
+    """Pixel coordinates (x, y, continuous; pixel i spans [i, i+1)) and distance (m) of a world
+    point (not its depth along the view axis), or None at or behind the camera."""
+    f64 = torch.float64
+    pos = torch.tensor(camera.position, dtype=f64)
+    p = torch.tensor(point, dtype=f64)
+    col, row, depth = project_points(p, pos, torch.tensor(camera.look_at, dtype=f64),
+                                     torch.tensor(camera.up, dtype=f64), camera.fov_deg, camera.width,
+                                     camera.height, camera.fov_axis)
+    if float(depth) <= 0:
         return None
-    sx, sy = float(v @ right) / (z * tx), float(v @ up) / (z * ty)
-    return (sx + 1) / 2 * camera.width, (1 - sy) / 2 * camera.height, float(np.linalg.norm(v))
+    return float(col), float(row), float((p - pos).norm())
 
 
 def check_venue(path: str | Path) -> CheckReport:
