@@ -52,15 +52,19 @@ def unlit_marks(lux: LuxTable, states: ShowStates, cfg: MarksConfig) -> list[Pro
             worst = a + int(np.argmin(value[a:b]))
             measured = float(value[worst])
             which = "the lower of horizontal and vertical" if receiver is None else req.measure
+            r = (0 if lux.total[worst, m, 0] <= lux.total[worst, m, 1] else 1) if receiver is None else receiver
             top = _top_fixtures(lux, states, worst, m, slice(None) if receiver is None else receiver)
             most = ", ".join(f"{f} {v:.0f} lx" for f, v in top) or "no fixture reaches it"
+            points = "face" if r == 1 else "floor disc"
             out.append(Problem(
                 "unlit_mark", cfg.severity, states.cue_name(a), a / states.fps, b / states.fps,
-                f"mark {req.mark} gets {measured:.0f} lux ({which}), {req.min_lux - measured:.0f} lux short of "
-                f"{req.min_lux:g}; lit most by: {most}",
+                f"the performer at {req.mark} gets {measured:.0f} lux ({which}; {lux.statistic} of the {points}, "
+                f"best point {lux.best[worst, m, r]:.0f}, worst {lux.worst[worst, m, r]:.0f}), "
+                f"{req.min_lux - measured:.0f} lux short of {req.min_lux:g}; lit most by: {most}",
                 fixture=top[0][0] if top else None, mark=req.mark, measured=round(measured, 3),
                 limit=req.min_lux, frame=worst, unit="lux",
-                detail={"top": top, "horizontal": float(lux.total[worst, m, 0]), "vertical": float(lux.total[worst, m, 1])},
+                detail={"top": top, "horizontal": float(lux.total[worst, m, 0]), "vertical": float(lux.total[worst, m, 1]),
+                        "best": float(lux.best[worst, m, r]), "worst": float(lux.worst[worst, m, r])},
             ))
     return out
 

@@ -44,7 +44,8 @@ class CheckReport:
             "rendered_frames": self.scan.rendered if self.scan else 0,
             "image_scale": (1.0 / self.scan.factor) if self.scan else None,
             "seconds": {k: round(v, 3) for k, v in self.timings.items()},
-            "assumed_unshadowed": [f"{m}/{l}/{r}" for m, l, r in (self.lux.assumed if self.lux else [])],
+            "lux_statistic": self.lux.statistic if self.lux else None,
+            "assumed_unshadowed": dict(self.lux.assumed) if self.lux else {},
             "warnings": self.warnings,
         }
 
@@ -123,7 +124,7 @@ def _run(venue, states, cfg, timeline, patch, models, visibility, images, check_
     order = {s.cue: i for i, s in enumerate(states.cues)}
     problems.sort(key=lambda p: (p.start_s, order.get(p.cue, -1), p.kind, p.fixture or "", p.mark or ""))
     warnings = list(states.warnings)
-    if lux.assumed:
-        warnings.append(f"shadowing not visible in the passes for {len(lux.assumed)} (mark, light, receiver) "
-                        "pairs without venue visibility data: taken as unshadowed")
+    for light, pairs in lux.assumed.items():  # once per light, not per (mark, light) pair
+        warnings.append(f"{light}: no shadow data (no distance map, and its pass does not show "
+                        f"{', '.join(pairs)}): taken as unshadowed there")
     return CheckReport(states.name, venue.name, problems, states, lux, scan, cfg, timings, warnings)

@@ -42,16 +42,19 @@ def resolve_in_venue(show: Show, venue: Path) -> Show:
     from showrender.errors import ShowrenderError
     from showrender.formats.venue_json import read_venue_json
 
+    from showrender.model.venue import mark_aim_name
+
     spec = read_venue_json(venue)
-    marks = {m.name: m.position for m in spec.marks}
+    marks = {m.name: m for m in spec.marks}
     cues = []
     for cue in show.cues:
         levels = {}
         for fid, lv in cue.levels.items():
             if lv.aim_mark is not None:
-                if lv.aim_mark not in marks:
-                    raise ShowrenderError(f"{venue}: no mark {lv.aim_mark!r}, which cue {cue.number_text} aims {fid} at")
-                lv = dataclasses.replace(lv, aim=marks[lv.aim_mark])
+                name, at_floor = mark_aim_name(lv.aim_mark)
+                if name not in marks:
+                    raise ShowrenderError(f"{venue}: no mark {name!r}, which cue {cue.number_text} aims {fid} at")
+                lv = dataclasses.replace(lv, aim=marks[name].aim_point(bool(at_floor)))
             levels[fid] = lv
         cues.append(dataclasses.replace(cue, levels=levels))
     return dataclasses.replace(show, venue=venue, marks=spec.marks, cues=tuple(cues))

@@ -12,7 +12,7 @@ from typing import Any
 
 from showrender.errors import FormatError
 
-MARK_FIELDS = {"name", "position", "radius", "height"}
+MARK_FIELDS = {"name", "position", "radius", "height", "aim_height"}
 
 
 class Fields:
@@ -103,8 +103,9 @@ class Fields:
         return position, look_at, up, fov, fov_axis
 
     def marks(self, value: Any, field: str = "marks") -> list[dict[str, Any]]:
-        """Venue marks (FORMATS.md): ``{name, position, radius, height}`` each, names unique;
-        radius > 0 (default 0.5 m), height >= 0 (default 1.7 m, the face above the mark)."""
+        """Venue marks (FORMATS.md): ``{name, position, radius, height[, aim_height]}`` each, names
+        unique; radius > 0 (default 0.5 m), height >= 0 (default 1.7 m, the face above the mark),
+        aim_height >= 0 (what ``aim: MARK`` aims at; absent: two thirds of height)."""
         if value is None:
             return []
         if not isinstance(value, list):
@@ -120,6 +121,8 @@ class Fields:
             out.append({"name": name, "position": self.vec3(self.required(item, "position", pre), pre + "position"),
                         "radius": self.number(item.get("radius", 0.5), pre + "radius", lo=0, lo_open=True),
                         "height": self.number(item.get("height", 1.7), pre + "height", lo=0)})
+            if item.get("aim_height") is not None:
+                out[-1]["aim_height"] = self.number(item["aim_height"], pre + "aim_height", lo=0)
         return out
 
     def inside(self, root: Path, relative: Any, field: str) -> Path:

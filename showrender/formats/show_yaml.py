@@ -30,6 +30,7 @@ from showrender.formats.show_patch import patch_from_doc
 from showrender.formats.venue_json import read_venue_json
 from showrender.formats.yaml_fields import load_yaml, located
 from showrender.model.look import Fog
+from showrender.model.venue import Mark, mark_aim_name
 from showrender.model.show import (
     Cue, Effect, FixtureLevels, MediaSpec, RenderSettings, Section, Show, VideoSettings,
 )
@@ -230,7 +231,7 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
             resolve(fx.profile, f"patch[{i}].profile", "profile file")
     spec = read_venue_json(venue)
     lights = {light.id for light in spec.lights}
-    marks = {m.name: m.position for m in spec.marks}
+    marks = {m.name: m for m in spec.marks}  # aim: NAME resolves to Mark.aim_point
     warnings: list[str] = []
     cues: list[Cue] = []
     known = set(ids)
@@ -296,10 +297,13 @@ def _cue(c: CueDoc, i: int, raw: dict, where: _Where, ids: set[str], marks: dict
             raise where.fail(f"{at}.levels.{fid}", f"no fixture {fid!r} in the patch (patch has: {', '.join(sorted(ids))})")
         aim, mark = None, None
         if isinstance(lv.aim, str):
-            if lv.aim not in marks:
+            name, at_floor = mark_aim_name(lv.aim)
+            if at_floor is None:
+                raise where.fail(f"{at}.levels.{fid}.aim", f"expected a mark name, NAME@floor or [x, y, z], found {lv.aim!r}")
+            if name not in marks:
                 raise where.fail(f"{at}.levels.{fid}.aim",
-                                 f"no mark {lv.aim!r} in the venue (marks: {', '.join(marks) or 'none'})")
-            aim, mark = marks[lv.aim], lv.aim
+                                 f"no mark {name!r} in the venue (marks: {', '.join(marks) or 'none'})")
+            aim, mark = marks[name].aim_point(at_floor), lv.aim
         elif lv.aim is not None:
             aim = tuple(lv.aim)
         if lv.aim is not None and (lv.pan_deg is not None or lv.tilt_deg is not None):

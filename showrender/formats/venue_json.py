@@ -19,7 +19,7 @@ from showrender.model.venue import Camera, Mark, VenueLight, VenueSpec
 FORMAT = "showrender-venue/1"
 _TOP = {"format", "name", "units", "up", "camera", "position_pass", "lights", "marks", "gobos", "fog_far_m", "notes"}
 _CAMERA = {"position", "look_at", "up", "fov_deg", "fov_axis", "width", "height"}
-_LIGHT = {"id", "position", "pass", "pass_intensity", "notes"}
+_LIGHT = {"id", "position", "pass", "pass_intensity", "shadow", "notes"}
 
 
 def read_venue_json(path: str | Path) -> VenueSpec:
@@ -74,6 +74,7 @@ def read_venue_json(path: str | Path) -> VenueSpec:
                     f.required(item, "pass_intensity", prefix), prefix + "pass_intensity", lo=0, lo_open=True
                 ),
                 notes=None if item.get("notes") is None else str(item["notes"]),
+                shadow_path=None if item.get("shadow") is None else f.inside(root, item["shadow"], prefix + "shadow"),
             )
         )
     marks = [Mark(**m) for m in f.marks(doc.get("marks", []))]

@@ -20,10 +20,12 @@ LUMA = (0.2126, 0.7152, 0.0722)  # Rec.709 luminance weights: photometric share 
 def illuminance(points: torch.Tensor, normals: torch.Tensor, light_pos: torch.Tensor, candela_rgb: torch.Tensor,
                 frame: torch.Tensor, half_angle: torch.Tensor, cos_half: torch.Tensor, tan_half: torch.Tensor,
                 inv_soft_width: torch.Tensor, gobo: torch.Tensor, gobos: torch.Tensor | None,
-                sigma_t: float, shadow: torch.Tensor) -> torch.Tensor:
+                sigma_t: float, shadow: torch.Tensor, geometry: torch.Tensor | None = None) -> torch.Tensor:
     """Lux at receivers from N beams, with the renderer's beam shape and gobos.
 
         E = I * mask * gobo * max(0, n . (L - X) / d) / d^2 * exp(-sigma_t d) * shadow
+
+    or, with ``geometry``, ``I * mask * gobo * geometry * exp(-sigma_t d) * shadow``.
 
     Args:
         points, normals: (P, 3) receivers, world metres and unit normals.
@@ -35,6 +37,9 @@ def illuminance(points: torch.Tensor, normals: torch.Tensor, light_pos: torch.Te
         gobo: (N,) long into ``gobos`` (G, S, S, C), 0 = open; ``gobos`` None: all open.
         sigma_t: fog extinction on the light's path, 1/m.
         shadow: (N, P) shadow factor in [0, 1].
+        geometry: (N, P) 1/m^2 or None: the received fraction ``cos / d^2`` (times any
+            shadowing) measured elsewhere (an illumination pass over the receiver's true
+            surface) to use instead of the one from ``normals``; NaN entries keep it.
 
     Returns:
         (N, P) float32 lux.
@@ -52,8 +57,10 @@ def illuminance(points: torch.Tensor, normals: torch.Tensor, light_pos: torch.Te
             pattern[..., 0] * (candela_rgb @ luma)[:, None]
     else:
         photometric = (candela_rgb @ luma)[:, None].expand_as(d)
-    cos = (-(rel * normals[None].float()).sum(-1) / d).clamp_min(0.0)
-    return photometric * mask * cos / d2 * torch.exp(-sigma_t * d) * shadow
+    received = (-(rel * normals[None].float()).sum(-1) / d).clamp_min(0.0) / d2
+    if geometry is not None:
+        received = torch.where(torch.isnan(geometry), received, geometry.float())
+    return photometric * mask * received * torch.exp(-sigma_t * d) * shadow
 
 
 def distance_map_visibility(distance: torch.Tensor, light_pos: torch.Tensor, points: torch.Tensor,

@@ -25,8 +25,9 @@ class FixtureLevels:
 
     Physical terms (``None`` = not touched by this cue, so it tracks):
     ``intensity`` 0..1 dimmer, ``pan_deg``/``tilt_deg`` centred,
-    ``aim`` a world point (a venue mark is resolved to its floor position
-    by the reader), ``color`` linear RGB, ``#rrggbb`` or a wheel slot name,
+    ``aim`` a world point (a venue mark is resolved by the reader to the
+    performer: the mark's position at its aim height, ``Mark.aim_point``;
+    ``NAME@floor`` to the floor point; ``aim_mark`` keeps the text), ``color`` linear RGB, ``#rrggbb`` or a wheel slot name,
     ``zoom_deg`` full field angle, ``gobo`` a slot name (``open`` clears).
     ``dmx`` sets raw channels: 1-based offset within the fixture -> 0..255,
     applied after the physical terms.

@@ -38,16 +38,40 @@ class VenueLight:
     pass_path: Path
     pass_intensity: float
     notes: str | None = None
+    shadow_path: Path | None = None  # lights[].shadow: the lat-long distance map (FORMATS.md), if any
+
+
+def performer_aim_height(height: float, aim_height: float | None = None) -> float:
+    """Height above a mark (m) that ``aim: MARK`` aims at: ``aim_height``, else two
+    thirds of the face ``height`` (the middle of the body, where a followspot sits)."""
+    return float(aim_height) if aim_height is not None else 2.0 * float(height) / 3.0
+
+
+def mark_aim_name(text: str) -> tuple[str, bool | None]:
+    """``aim:`` text naming a mark: ``NAME`` (the performer) -> (NAME, False), ``NAME@floor``
+    -> (NAME, True); any other ``@`` suffix -> (text, None)."""
+    name, at, where = text.partition("@")
+    if not at:
+        return text, False
+    return (name, True) if where == "floor" else (text, None)
 
 
 @dataclass(frozen=True)
 class Mark:
-    """A performer position on the floor; ``height`` is the face above it (m)."""
+    """A performer position on the floor; ``height`` is the face above it (m);
+    ``aim_height`` what ``aim: MARK`` aims at above it (None: two thirds of
+    ``height``, the performer's body)."""
 
     name: str
     position: Vec3
     radius: float
     height: float = 1.7
+    aim_height: float | None = None
+
+    def aim_point(self, floor: bool = False) -> Vec3:
+        """World point (m) that ``aim: NAME`` (``floor``: ``aim: NAME@floor``) aims at."""
+        x, y, z = self.position
+        return (x, y, z) if floor else (x, y, z + performer_aim_height(self.height, self.aim_height))
 
 
 @dataclass(frozen=True)

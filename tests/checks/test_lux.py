@@ -43,23 +43,37 @@ def venue(tmp_path):
     return load_venue(make_floor_venue(tmp_path / "v", lights=[("L1", L1), ("L2", (-2.0, 1.0, 4.0))]))
 
 
-def test_lux_from_one_fixture_is_i_cos_over_d2(venue):
-    state = LightState(intensity=2.5, color=(1.0, 0.5, 0.25), aim=(0.0, 0.0, 0.0), field_angle_deg=50)
+def point_lux(table, candela, light, fog=0.0):
+    """Analytic lux at every sample point of mark 0: (S,)."""
+    g = table.geometry
+    pts, nrm = g.points[0].numpy(), g.normals[0].numpy()
+    rel = np.array(light)[None] - pts
+    d = np.linalg.norm(rel, axis=1)
+    return candela * np.maximum(0.0, (rel * nrm).sum(1) / d) / d**2 * np.exp(-fog * d)
+
+
+def test_lux_from_one_fixture_is_i_cos_over_d2_at_every_point(venue):
+    state = LightState(intensity=2.5, color=(1.0, 0.5, 0.25), aim=(0.0, 0.0, 0.0), field_angle_deg=80)
     table = one_fixture(venue, state)
     cd = 2.5 * 100.0 * (0.2126 * 1.0 + 0.7152 * 0.5 + 0.0722 * 0.25)
-    for k, (point, normal) in enumerate(receivers()):
-        want, _ = analytic(cd, L1, point, normal)
-        assert table.total[0, 0, k] == pytest.approx(want, rel=0.01)
-    assert table.assumed == []  # both looked up in the passes
+    want = point_lux(table, cd, L1)
+    np.testing.assert_allclose(table.per_state[1, 0], want, rtol=0.01, atol=1e-3)
+    disc, face = table.receiver_points(0), table.receiver_points(1)
+    assert table.total[0, 0, 0] == pytest.approx(want[disc].mean(), rel=0.01)  # the statistic: the mean
+    assert table.total[0, 0, 1] == pytest.approx(want[face].mean(), rel=0.01)
+    assert table.best[0, 0, 1] == pytest.approx(want[face].max(), rel=0.01)
+    assert table.worst[0, 0, 0] == pytest.approx(want[disc].min(), rel=0.01)
+    # the floor is looked up in the passes; nothing stands on the mark, so the body's
+    # shadowing is unknown: said once for the light, not per point
+    assert set(table.assumed) == {"L1", "L2"} and table.assumed["L1"] == ["C/vertical"]
 
 
 def test_fog_attenuates_the_light_path(venue):
-    state = LightState(intensity=1.0, aim=(0.0, 0.0, 0.0), field_angle_deg=50)
-    clear = one_fixture(venue, state).total[0, 0]
-    foggy = one_fixture(venue, state, Fog(density=0.1)).total[0, 0]
-    for k, (point, _) in enumerate(receivers()):
-        d = np.linalg.norm(np.array(L1) - point)
-        assert foggy[k] == pytest.approx(clear[k] * math.exp(-0.1 * d), rel=1e-4)
+    state = LightState(intensity=1.0, aim=(0.0, 0.0, 0.0), field_angle_deg=80)
+    clear = one_fixture(venue, state).per_state[1, 0]
+    foggy = one_fixture(venue, state, Fog(density=0.1))
+    d = np.linalg.norm(np.array(L1)[None] - foggy.geometry.points[0].numpy(), axis=1)
+    np.testing.assert_allclose(foggy.per_state[1, 0], clear * np.exp(-0.1 * d), rtol=1e-4, atol=1e-6)
 
 
 def test_outside_the_beam_is_zero(venue):
@@ -91,8 +105,27 @@ def test_in_shadow_it_is_zero(tmp_path):
     venue = load_venue(root)
     state = LightState(intensity=2.0, aim=(0.0, 0.0, 0.0), field_angle_deg=50)
     table = one_fixture(venue, state)
+    assert table.total[0, 0, 0] == 0.0 and table.best[0, 0, 0] == 0.0  # the floor disc, seen dark in the pass
+    assert table.total[0, 0, 1] > 0  # the body above it: no figure, no distance map, taken as lit
+    assert table.assumed["L1"] == ["C/vertical"]
+
+
+def test_a_distance_map_shadows_the_performer(tmp_path):
+    """lights[].shadow (FORMATS.md): a wall 1 m from L1 towards the mark hides all of it."""
+    root = make_floor_venue(tmp_path / "v", lights=[("L1", L1), ("L2", (-2.0, 1.0, 4.0))])
+    h, w = 64, 128
+    dist = np.full((h, w, 1), 1e30, np.float32)
+    theta = np.pi / 2 - np.pi * (np.arange(h) + 0.5) / h
+    down = theta[:, None] < -np.radians(45)  # every direction more than 45 degrees below L1's horizon
+    dist[..., 0] = np.where(np.broadcast_to(down, (h, w)), 1.0, 1e30)
+    write_exr(root / "lights" / "L1_shadow.exr", dist, channels="Z", half=False)
+    doc = json.loads((root / "venue.json").read_text())
+    doc["lights"][0]["shadow"] = "lights/L1_shadow.exr"
+    (root / "venue.json").write_text(json.dumps(doc))
+    venue = load_venue(root)
+    table = one_fixture(venue, LightState(intensity=2.0, aim=(0.0, 0.0, 1.0), field_angle_deg=80))
     assert table.total[0, 0].tolist() == [0.0, 0.0]
-    assert table.assumed == []
+    assert "L1" not in table.assumed and table.mapped == ["L1"]
 
 
 def test_project_inverts_the_camera_rays(venue):
