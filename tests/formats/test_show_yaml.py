@@ -35,7 +35,8 @@ def test_good_show_fields(tmp_path):
     show = read_show(make_project(tmp_path, GOOD))
     c1, c2, c3 = show.cues
     assert (c2.up, c2.down, c2.move) == (2, 1, 2)   # move defaults to the up time
-    assert c2.levels["spot1"].aim == (0.0, 0.0, 0.0) and c2.levels["spot1"].aim_mark == "C"
+    # aim: C aims at the performer: two thirds of the mark's 1.7 m face height (aim: C@floor: the floor)
+    assert c2.levels["spot1"].aim == pytest.approx((0.0, 0.0, 1.7 * 2 / 3)) and c2.levels["spot1"].aim_mark == "C"
     assert c2.levels["dim1"].dmx == {1: 128}
     assert c3.number == 2.5 and c3.number_text == "2.5" and c3.follow == 2
 
