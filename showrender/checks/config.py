@@ -47,13 +47,19 @@ class DarkStageConfig:
 @dataclass(frozen=True)
 class OverexposureConfig:
     """Clipped pixels: a pixel clips when a channel reaches 255 after the show's
-    exposure, tone map and sRGB (the PNG/MP4 pipeline). Faces: the vertical
-    illuminance at a mark's face on skin of ``skin_reflectance``, in stops above
-    mid-grey (0.18) after the exposure."""
+    exposure, tone map and sRGB (the PNG/MP4 pipeline). Washed out: more than
+    ``max_highlight_fraction`` of the stage (the pixels where the camera sees a
+    surface) at or above ``highlight_level`` of display luminance (the tone-mapped
+    linear light, 0..1; 0.6 is sRGB 204 of 255), where detail is lost short of
+    clipping (defaults measured on the demo's cues, docs/checks.md). Faces: the
+    vertical illuminance at a mark's face on skin of ``skin_reflectance``, in
+    stops above mid-grey (0.18) after the exposure."""
 
     enabled: bool = True
     severity: str = "warning"
     max_clipped_fraction: float = 0.02
+    highlight_level: float = 0.6
+    max_highlight_fraction: float = 0.25
     max_face_stops: float = 3.0
     skin_reflectance: float = 0.35
 
@@ -195,7 +201,7 @@ def _value(current, v, path, where):
 def _validate(cfg, path, where) -> None:
     if getattr(cfg, "severity", "error") not in SEVERITIES:
         raise FormatError(where, f"{path}.severity", f"expected one of {', '.join(SEVERITIES)}, found {cfg.severity!r}")
-    for name in ("max_clipped_fraction", "area_fraction", "luminance_change", "dark_limit", "red_ratio", "min_level"):
+    for name in ("max_clipped_fraction", "highlight_level", "max_highlight_fraction", "area_fraction", "luminance_change", "dark_limit", "red_ratio", "min_level"):
         v = getattr(cfg, name, None)
         if v is not None and not 0 <= v <= 1:
             raise FormatError(where, f"{path}.{name}", f"expected a fraction 0..1, found {v!r}")

@@ -26,7 +26,7 @@ import torch
 
 from showrender.checks.config import FlashConfig, ImagesConfig, OverexposureConfig
 from showrender.checks.flash import FlashAnalyzer
-from showrender.checks.problems import Problem, frame_runs
+from showrender.checks.problems import Problem, bridge, frame_runs
 from showrender.checks.states import ShowStates
 from showrender.model.look import Look
 from showrender.pipeline.display import to_display
@@ -64,6 +64,7 @@ class ImageScan:
     """Per-frame image measures of a show.
 
     clipped: (F,) fraction of clipped pixels.
+    highlight: (F,) fraction of the stage's pixels at or above the highlight level (washed out).
     clip_box: frame -> (x0, y0, x1, y1) full-resolution box of the clipped pixels (worst frames only).
     general, red: (F,) bool failing frames; *_area, *_flashes: (F,) float32 their measures.
     """
@@ -79,6 +80,8 @@ class ImageScan:
     red_events: np.ndarray
     factor: int
     rendered: int
+    highlight: np.ndarray | None = None
+    highlight_level: float = 0.6
     boxes: dict = field(default_factory=dict)
     small: Venue | None = None
     composer: object = None
@@ -161,7 +164,7 @@ class FrameComposer:
 
 
 def scan_images(venue: Venue, states: ShowStates, images: ImagesConfig, flash: FlashConfig,
-                chunk: int = 512, progress=None) -> ImageScan:
+                chunk: int = 512, progress=None, highlight_level: float = 0.6) -> ImageScan:
     """Every frame at reduced resolution through the clipping and flash measures (module docstring)."""
     small, k = reduce_venue(venue, images.scale)
     h, w = small.height, small.width
@@ -171,11 +174,15 @@ def scan_images(venue: Venue, states: ShowStates, images: ImagesConfig, flash: F
                              flash.red_ratio, flash.red_chroma_change, flash.area_fraction, flash.window)
     out = ImageScan(np.zeros(n, np.float32), np.zeros(n, bool), np.zeros(n, np.float32), np.zeros(n, np.float32),
                     np.zeros(n, bool), np.zeros(n, np.float32), np.zeros(n, np.float32),
-                    np.zeros(n, np.float32), np.zeros(n, np.float32), k, 0)
+                    np.zeros(n, np.float32), np.zeros(n, np.float32), k, 0,
+                    highlight=np.zeros(n, np.float32), highlight_level=highlight_level)
     composer = FrameComposer(small, states, images)
+    stage = small.hit
+    stage_pixels = max(1, int(stage.sum()))
+    luma = torch.tensor((0.2126, 0.7152, 0.0722))
     with torch.inference_mode():
         prev = None
-        clipped = 0.0
+        clipped = highlight = 0.0
         for c0 in range(0, n, chunk):
             rows = states.index[c0: c0 + chunk]
             changed = np.ones(rows.shape[0], dtype=bool)
@@ -190,7 +197,9 @@ def scan_images(venue: Venue, states: ShowStates, images: ImagesConfig, flash: F
                     exposed = composer.frame(rows[i]) * gain
                     clipped = float((exposed.amax(-1) >= CLIP_LINEAR).float().mean())
                     display = tone_map_t(exposed)
+                    highlight = float((((display @ luma) >= highlight_level) & stage).sum()) / stage_pixels
                 out.clipped[f] = clipped
+                out.highlight[f] = highlight
                 g, r = analyzer.step(display)
                 out.general[f], out.general_area[f], out.general_flashes[f] = g.failing, g.area, g.flashes
                 out.red[f], out.red_area[f], out.red_flashes[f] = r.failing, r.area, r.flashes
@@ -220,13 +229,19 @@ def clip_box(scan: ImageScan, states: ShowStates, frame: int):
     return _box(mask.amax(-1) >= CLIP_LINEAR, scan.factor)
 
 
+def _event_window(states: ShowStates) -> np.ndarray:
+    """(F,) frames: gaps shorter than this between two runs of a frame problem make one event
+    (a strobe's period, and at least a second: flicker programmed as levels, a chase)."""
+    return np.maximum(states.strobe_window(), max(1, int(round(states.fps))))
+
+
 def overexposure(scan: ImageScan, states: ShowStates, cfg: OverexposureConfig, images: ImagesConfig) -> list[Problem]:
     """Frames whose clipped fraction exceeds ``max_clipped_fraction``: one problem per run per cue."""
     if not cfg.enabled:
         return []
     cue_of = states.cue_of_frame()
     out = []
-    for a, b in frame_runs(scan.clipped > cfg.max_clipped_fraction, cue_of):
+    for a, b in frame_runs(bridge(scan.clipped > cfg.max_clipped_fraction, _event_window(states)), cue_of):
         worst = a + int(np.argmax(scan.clipped[a:b]))
         box = clip_box(scan, states, worst)
         out.append(Problem(
@@ -238,6 +253,112 @@ def overexposure(scan: ImageScan, states: ShowStates, cfg: OverexposureConfig, i
             unit="fraction", detail={"box": box},
         ))
     return out
+
+
+def output_flash_rate(level: np.ndarray, fps: float, hysteresis: float = 0.1) -> float:
+    """Flashes per second (pairs of opposing transitions) of one fixture's output (F,) fraction:
+    peaks and valleys with a hysteresis of ``hysteresis`` of its range, as the frame test counts."""
+    if level.size < 2:
+        return 0.0
+    span = float(level.max() - level.min())
+    if span <= 1e-6:
+        return 0.0
+    step = hysteresis * max(span, 0.1)
+    transitions, direction = 0, 0
+    lo = hi = float(level[0])
+    for v in level[1:].tolist():  # a zigzag: a rise (fall) counts when the fall (rise) after it starts
+        if direction == 0:
+            lo, hi = min(lo, v), max(hi, v)
+            if v - lo >= step:
+                direction, hi = 1, v
+            elif hi - v >= step:
+                direction, lo = -1, v
+        elif direction == 1:
+            if v > hi:
+                hi = v
+            elif hi - v >= step:
+                transitions, direction, lo = transitions + 1, -1, v
+        else:
+            if v < lo:
+                lo = v
+            elif v - lo >= step:
+                transitions, direction, hi = transitions + 1, 1, v
+    return transitions / 2.0 / (level.size / fps)
+
+
+def flashing_fixtures(levels: np.ndarray, states: ShowStates, flash_rate: float, max_flashes: int):
+    """[(fixture column, flashes/s)] of the fixtures whose output flashes at the frames' flash
+    rate (more than ``max_flashes`` a second and at least half the rate seen in the frames),
+    the closest to that rate and the brightest first."""
+    out = []
+    for x in range(levels.shape[1]):
+        rate = output_flash_rate(levels[:, x], states.fps)
+        if rate > max_flashes and rate >= 0.5 * flash_rate:
+            out.append((x, rate, float(levels[:, x].max() - levels[:, x].min())))
+    out.sort(key=lambda t: (abs(t[1] - flash_rate) > 0.25 * flash_rate, -t[2]))
+    return [(x, rate) for x, rate, _ in out]
+
+
+def washed_out(scan: ImageScan, states: ShowStates, cfg: OverexposureConfig, faces=None) -> list[Problem]:
+    """Frames where more than ``max_highlight_fraction`` of the stage is at or above the highlight
+    level (detail lost short of clipping): one problem per run per cue, naming the fixtures
+    whose light makes most of the highlights. ``faces``: (F, M) stops above mid-grey of each
+    mark's face and the mark names, to name the faces above their limit too."""
+    if not cfg.enabled or scan.highlight is None:
+        return []
+    cue_of = states.cue_of_frame()
+    out = []
+    for a, b in frame_runs(bridge(scan.highlight > cfg.max_highlight_fraction, _event_window(states)), cue_of):
+        worst = a + int(np.argmax(scan.highlight[a:b]))
+        top = highlight_fixtures(scan, states, worst)
+        most = ", ".join(f"{f} {100 * share:.0f} %" for f, share in top[:3])
+        hot = ""
+        if faces is not None:
+            stops, names = faces
+            over = [f"{n} {stops[worst, m]:+.1f}" for m, n in enumerate(names) if stops[worst, m] > cfg.max_face_stops]
+            hot = f"; faces above {cfg.max_face_stops:+g} stops: {', '.join(over)}" if over else ""
+        cue = states.cue_name(a)
+        out.append(Problem(
+            "overexposure", cfg.severity, cue, a / states.fps, b / states.fps,
+            f"cue {cue} washes out at {states.exposure_ev:+g} EV: {100 * scan.highlight[worst]:.0f} % of the stage at or "
+            f"above {cfg.highlight_level:g} of display white (limit {100 * cfg.max_highlight_fraction:g} %), detail lost "
+            f"short of clipping; most of the highlights from: {most or 'none'}{hot}",
+            fixture=top[0][0] if top else None, measured=round(float(scan.highlight[worst]), 5),
+            limit=cfg.max_highlight_fraction, frame=worst, unit="fraction", detail={"box": highlight_box(scan, states, worst)},
+        ))
+    return out
+
+
+def _highlight_mask(scan: ImageScan, states: ShowStates, frame: int) -> torch.Tensor:
+    display = tone_map_t(frame_image(scan, states, frame) * 2.0 ** states.exposure_ev)
+    return ((display @ torch.tensor((0.2126, 0.7152, 0.0722))) >= scan.highlight_level) & scan.small.hit
+
+
+def highlight_box(scan: ImageScan, states: ShowStates, frame: int):
+    """Full-resolution box of the highlight pixels of ``frame``."""
+    with torch.inference_mode():
+        return _box(_highlight_mask(scan, states, frame), scan.factor)
+
+
+def highlight_fixtures(scan: ImageScan, states: ShowStates, frame: int) -> list[tuple[str, float]]:
+    """[(fixture id, share)] of the linear light on the highlight pixels of ``frame``, largest first."""
+    composer = scan.composer
+    with torch.inference_mode():
+        mask = _highlight_mask(scan, states, frame)
+        if not bool(mask.any()):
+            return []
+        luma = torch.tensor((0.2126, 0.7152, 0.0722))
+        shares = []
+        for x, u in enumerate(states.index[frame]):
+            g = int(composer.geo_of[u])
+            if not g:
+                continue
+            if g not in composer.cache:
+                composer.prefetch(np.array([[u]]))
+            light = (composer.cache[g].float() * torch.from_numpy(composer.rgb[u])) @ luma
+            shares.append((states.fixtures[x].id, float(light[mask].sum())))
+    total = sum(v for _, v in shares) or 1.0
+    return sorted(((f, v / total) for f, v in shares if v > 0), key=lambda t: -t[1])
 
 
 def flashes(scan: ImageScan, states: ShowStates, cfg: FlashConfig) -> list[Problem]:
@@ -252,6 +373,7 @@ def flashes(scan: ImageScan, states: ShowStates, cfg: FlashConfig) -> list[Probl
     if not cfg.enabled:
         return []
     window = max(1, int(round(states.fps)))
+    levels = states.levels()
     out = []
     for kind, failing, area, count, events in (
             ("flash", scan.general, scan.general_area, scan.general_flashes, scan.general_events),
@@ -262,11 +384,16 @@ def flashes(scan: ImageScan, states: ShowStates, cfg: FlashConfig) -> list[Probl
             first, last = (int(active[0]), int(active[-1])) if active.size else (a, b - 1)
             worst = a + int(np.argmax(count[a:b]))
             what = "general" if kind == "flash" else "red"
+            flashers = flashing_fixtures(levels[first:last + 1], states, float(count[worst]), cfg.max_flashes)
+            names = ", ".join(f"{states.fixtures[x].id} {rate:.1f}/s" for x, rate in flashers[:8])
+            more = f" and {len(flashers) - 8} more" if len(flashers) > 8 else ""
             field_text = "a third of the frame's width and height" if cfg.window == "wcag" else "the frame"
             out.append(Problem(
                 kind, cfg.severity, states.cue_name(first), first / states.fps, (last + 1) / states.fps,
                 f"{what} flashing at {count[worst]:.1f} flashes/s (more than {cfg.max_flashes} in a second) "
-                f"over {100 * area[worst]:.0f} % of {field_text} (limit {100 * cfg.area_fraction:g} %)",
+                f"over {100 * area[worst]:.0f} % of {field_text} (limit {100 * cfg.area_fraction:g} %)"
+                + (f"; output flashing at that rate: {names}{more}" if flashers else ""),
+                fixture=states.fixtures[flashers[0][0]].id if flashers else None,
                 measured=round(float(count[worst]), 3), limit=float(cfg.max_flashes), frame=worst, unit="flashes/s",
                 detail={"box": scan.boxes.get((kind, worst)), "area": float(area[worst])},
             ))

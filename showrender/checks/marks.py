@@ -8,7 +8,7 @@ import numpy as np
 
 from showrender.checks.config import DarkStageConfig, MarksConfig, OverexposureConfig
 from showrender.checks.lux import LuxTable
-from showrender.checks.problems import Problem, frame_runs
+from showrender.checks.problems import Problem, bridge, frame_runs
 from showrender.checks.states import ShowStates
 
 MID_GREY = 0.18
@@ -35,19 +35,45 @@ def _required_frames(req, states: ShowStates, cue_of: np.ndarray) -> np.ndarray:
     return need
 
 
+def strobe_average(value: np.ndarray, window: np.ndarray) -> np.ndarray:
+    """``value`` (F,) with each frame under a strobe replaced by its mean over one strobe
+    period (``window`` (F,) frames, centred): a mark lit by a strobe gets its time-average."""
+    if (window <= 1).all():
+        return value
+    c = np.concatenate([[0.0], np.cumsum(value, dtype=np.float64)])
+    f = np.arange(value.size)
+    # the window stays inside the run of strobing frames (a cue after the strobe is not
+    # averaged into its last pulses), shifted inwards at the run's ends
+    strobing = window > 1
+    edges = np.flatnonzero(np.diff(strobing.astype(np.int8)) != 0) + 1
+    bounds = np.concatenate([[0], edges, [value.size]])
+    run = np.searchsorted(bounds, f, side="right") - 1
+    first, end = bounds[run], bounds[run + 1]
+    lo = np.maximum(first, np.minimum(f - window // 2, end - window))
+    hi = np.minimum(end, lo + window)
+    avg = (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
+    return np.where(strobing, avg, value).astype(value.dtype)
+
+
 def unlit_marks(lux: LuxTable, states: ShowStates, cfg: MarksConfig) -> list[Problem]:
-    """A required mark below ``min_lux``: one problem per run of frames below, per cue."""
+    """A required mark below ``min_lux``: one problem per run of frames below, per cue. Under a
+    strobe the mark's lux is its average over the strobe's period, never judged per pulse."""
     if not cfg.enabled:
         return []
     cue_of = states.cue_of_frame()
+    window = states.strobe_window()
     out = []
     for req in cfg.requirements:
         if req.mark not in lux.marks:
             continue
         m = lux.marks.index(req.mark)
         receiver = {"horizontal": 0, "vertical": 1}.get(req.measure)
-        value = lux.total[:, m, :].min(axis=1) if receiver is None else lux.total[:, m, receiver]
-        low = (value < req.min_lux) & _required_frames(req, states, cue_of)
+        if receiver is None:
+            value = np.minimum(strobe_average(lux.total[:, m, 0], window), strobe_average(lux.total[:, m, 1], window))
+        else:
+            value = strobe_average(lux.total[:, m, receiver], window)
+        need = _required_frames(req, states, cue_of)
+        low = bridge(value < req.min_lux, window) & need
         for a, b in frame_runs(low, cue_of):
             worst = a + int(np.argmin(value[a:b]))
             measured = float(value[worst])
@@ -56,6 +82,9 @@ def unlit_marks(lux: LuxTable, states: ShowStates, cfg: MarksConfig) -> list[Pro
             top = _top_fixtures(lux, states, worst, m, slice(None) if receiver is None else receiver)
             most = ", ".join(f"{f} {v:.0f} lx" for f, v in top) or "no fixture reaches it"
             points = "face" if r == 1 else "floor disc"
+            strobed = int(window[a:b].max())
+            if strobed > 1:
+                which += f", averaged over the strobe's {strobed / states.fps:.3g} s period"
             out.append(Problem(
                 "unlit_mark", cfg.severity, states.cue_name(a), a / states.fps, b / states.fps,
                 f"the performer at {req.mark} gets {measured:.0f} lux ({which}; {lux.statistic} of the {points}, "
@@ -107,10 +136,11 @@ def face_overexposure(lux: LuxTable, states: ShowStates, cfg: OverexposureConfig
     if not cfg.enabled:
         return []
     cue_of = states.cue_of_frame()
+    window = states.strobe_window()
     out = []
     for m, mark in enumerate(lux.marks):
         stops = face_stops(lux.total[:, m, 1], states.exposure_ev, cfg.skin_reflectance)
-        for a, b in frame_runs(stops > cfg.max_face_stops, cue_of):
+        for a, b in frame_runs(bridge(stops > cfg.max_face_stops, window), cue_of):  # a strobe: one per run, not per pulse
             worst = a + int(np.argmax(stops[a:b]))
             top = _top_fixtures(lux, states, worst, m, 1)
             out.append(Problem(

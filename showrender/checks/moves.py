@@ -44,8 +44,13 @@ def _state_arrays(states: ShowStates, light_positions: dict[str, tuple] | None):
 
 
 def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | None = None,
-               light_positions: dict[str, tuple] | None = None) -> list[Problem]:
-    """One problem per live move (see the module docstring)."""
+               light_positions: dict[str, tuple] | None = None, recorded: bool = False) -> list[Problem]:
+    """One problem per live move (see the module docstring).
+
+    ``recorded``: the show is a recording (its "cues" are the holds found in it), so a
+    move is what the desk did; the advice is about the desk's programming, not a cue
+    of this file to allow.
+    """
     if not cfg.enabled or states.frames < 2:
         return []
     levels = states.levels() if levels is None else levels
@@ -85,10 +90,13 @@ def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | No
             if not what:
                 continue
             start, stop = r0 + 1, r1 + 1
+            advice = ("recorded so from the desk: if it was not meant to be seen, move it in black in the "
+                      "desk's programming" if recorded else
+                      f"move it in black or allow cue {states.cue_name(start)}")
             out.append(Problem(
                 "live_move", cfg.severity, states.cue_name(start), r0 / states.fps, stop / states.fps,
                 f"{fx.id} moves live ({', '.join(what)}) at {100 * float(levels[start:stop, x].max()):.0f} % "
-                f"output; move it in black or allow cue {states.cue_name(start)}",
+                f"output; {advice}",
                 fixture=fx.id, measured=round(turn, 3) if turn > cfg.min_angle_deg else round(recolor, 4),
                 limit=cfg.min_angle_deg if turn > cfg.min_angle_deg else cfg.min_color_change,
                 frame=start, unit="deg" if turn > cfg.min_angle_deg else "rgb",

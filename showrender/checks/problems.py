@@ -56,6 +56,23 @@ def severity_rank(severity: str) -> int:
     return SEVERITIES.index(severity)
 
 
+def bridge(mask, window) -> "np.ndarray":
+    """``mask`` (F,) bool with each gap of False shorter than ``window`` (F,) int frames at its
+    frames filled in: the dark frames between a strobe's pulses do not end a run."""
+    import numpy as np
+
+    mask = np.asarray(mask, bool).copy()
+    on = np.flatnonzero(mask)
+    if on.size < 2:
+        return mask
+    gaps = np.flatnonzero(np.diff(on) > 1)
+    for g in gaps:
+        a, b = on[g] + 1, on[g + 1]  # the gap [a, b)
+        if b - a < int(np.max(window[a - 1:b + 1])):
+            mask[a:b] = True
+    return mask
+
+
 def frame_runs(mask, cue_of_frame) -> list[tuple[int, int]]:
     """``[start, stop)`` runs of consecutive True frames, split where the cue changes.
 

@@ -59,8 +59,27 @@ def print_report(report: CheckReport, console=None) -> None:
                   f"{s['cues']} cues: [bold red]{sev['error']} errors[/], [yellow]{sev['warning']} warnings[/], "
                   f"[cyan]{sev['info']} notes[/]" if report.problems else
                   f"{report.show} in {report.venue}: {s['frames']} frames, {s['cues']} cues: no problems")
+    for line in tour_lines(report):
+        console.print(line, markup=False)
     for w in report.warnings:
         console.print(f"[dim]note: {w}[/]")
+
+
+def tour_lines(report: CheckReport) -> list[str]:
+    """The tour comparison (``--venue``) as plain lines, empty without one."""
+    t = report.tour
+    if t is None:
+        return []
+    out = [f"tour: {report.venue} against home venue {t['home_venue']}: "
+           f"{len(t['new'])} new problem(s), {len(t['gone'])} gone"]
+    for mark, v in t["marks"].items():
+        out.append(f"  {mark}: lowest lux where required {v['home_min_lux']:.0f} at home, "
+                   f"{v['away_min_lux']:.0f} here")
+    for label, items in (("new", t["new"]), ("gone", t["gone"])):
+        for p in items:
+            where = ", ".join(x for x in (p["mark"], p["fixture"]) if x) or "-"
+            out.append(f"  {label}: {p['kind']} in cue {p['cue'] or '-'} ({where})")
+    return out
 
 
 def write_json(report: CheckReport, path: str | Path) -> None:
@@ -130,24 +149,59 @@ def _lux_plots(report: CheckReport) -> list[tuple[str, str]]:
     if lux is None or not lux.marks:
         return []
     limits = {r.mark: r.min_lux for r in report.config.marks.requirements}
-    t = np.arange(report.states.frames) / report.states.fps
-    step = max(1, t.size // 4000)  # a plot line needs no more points than pixels
     out = []
     for m, name in enumerate(lux.marks):
-        fig, ax = plt.subplots(figsize=(8, 2.4))
-        ax.plot(t[::step], lux.total[::step, m, 0], lw=1, label="horizontal")
-        ax.plot(t[::step], lux.total[::step, m, 1], lw=1, label="vertical (face)")
-        if name in limits:
-            ax.axhline(limits[name], color="red", ls="--", lw=1, label=f"min {limits[name]:g} lx")
-        for span in report.states.cues:
-            ax.axvline(span.start / report.states.fps, color="#bbb", lw=0.5)
-        ax.set_xlabel("show time (s)")
-        ax.set_ylabel("lux")
-        ax.set_title(f"mark {name}")
-        ax.legend(loc="upper right", fontsize=7)
+        fig = _lux_figure(report, m, name, limits)
         out.append((name, _png_uri(fig)))
         plt.close(fig)
     return out
+
+
+def _lux_figure(report: CheckReport, m: int, name: str, limits: dict):
+    """The plot of mark ``m``'s lux over the show: both receivers, its min_lux, a labelled line
+    at each cue's GO."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lux = report.lux
+    t = np.arange(report.states.frames) / report.states.fps
+    step = max(1, t.size // 4000)  # a plot line needs no more points than pixels
+    fig, ax = plt.subplots(figsize=(8, 2.4))
+    ax.plot(t[::step], lux.total[::step, m, 0], lw=1, label="horizontal")
+    ax.plot(t[::step], lux.total[::step, m, 1], lw=1, label="vertical (face)")
+    if name in limits:
+        ax.axhline(limits[name], color="red", ls="--", lw=1, label=f"min {limits[name]:g} lx")
+    top = max(1.0, float(np.nanmax(lux.total[:, m, :])) if lux.total.size else 1.0, limits.get(name, 0.0))
+    for span in report.states.cues:  # a line at each cue's GO, its number above it
+        x = span.start / report.states.fps
+        ax.axvline(x, color="#bbb", lw=0.5)
+        ax.text(x, top * 1.04, span.cue, fontsize=6, color="#555", ha="left", va="bottom")
+    ax.set_ylim(0, top * 1.15)
+    ax.set_xlabel("show time (s)")
+    ax.set_ylabel("lux")
+    ax.set_title(f"mark {name}", pad=10)
+    ax.legend(loc="center right", fontsize=7)
+    return fig
+
+
+def _tour_html(report: CheckReport) -> str:
+    t = report.tour
+    if t is None:
+        return ""
+    e = html.escape
+    marks = "".join(f'<tr class="tour-mark" data-mark="{e(m)}"><td>{e(m)}</td><td>{v["home_min_lux"]:.0f}</td>'
+                    f'<td>{v["away_min_lux"]:.0f}</td></tr>' for m, v in t["marks"].items())
+    changes = "".join(
+        f'<tr class="tour-{label}" data-kind="{e(p["kind"])}"><td>{label}</td><td>{e(p["kind"])}</td>'
+        f'<td>{e(str(p["cue"] or "-"))}</td><td>{e(", ".join(x for x in (p["mark"], p["fixture"]) if x) or "-")}</td></tr>'
+        for label, items in (("new", t["new"]), ("gone", t["gone"])) for p in items)
+    return (f'<h2>Tour: {e(report.venue)} against {e(t["home_venue"])}</h2>'
+            f'<table id="tour-marks"><thead><tr><th>mark</th><th>lowest lux where required, home</th>'
+            f'<th>here</th></tr></thead><tbody>{marks or "<tr><td colspan=3>no required marks</td></tr>"}</tbody></table>'
+            f'<table id="tour-changes"><thead><tr><th></th><th>kind</th><th>cue</th><th>where</th></tr></thead>'
+            f'<tbody>{changes or "<tr><td colspan=4>the same problems in both venues</td></tr>"}</tbody></table>')
 
 
 def write_html(report: CheckReport, venue, directory: str | Path) -> Path:
@@ -184,7 +238,7 @@ img {{ max-width: 340px; }} figure img {{ max-width: 100%; }}
 <tbody>{''.join(rows) or '<tr><td colspan="7">No problems.</td></tr>'}</tbody></table>
 <h2>Lux at marks</h2>
 {plots or '<p>No marks in the venue.</p>'}
-<h2>Notes</h2><ul>{''.join(f'<li>{e(w)}</li>' for w in report.warnings) or '<li>none</li>'}</ul>
+{_tour_html(report)}<h2>Notes</h2><ul>{''.join(f'<li>{e(w)}</li>' for w in report.warnings) or '<li>none</li>'}</ul>
 </body></html>
 """
     return write_text_atomic(d / "index.html", page)

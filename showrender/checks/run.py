@@ -9,9 +9,9 @@ import torch
 
 from showrender.checks.config import ChecksConfig
 from showrender.checks.dmx import dmx_faults, never_lit
-from showrender.checks.images import ImageScan, flashes, overexposure, scan_images
+from showrender.checks.images import ImageScan, flashes, overexposure, scan_images, washed_out
 from showrender.checks.lux import LuxTable, mark_lux
-from showrender.checks.marks import dark_stage, face_overexposure, unlit_marks
+from showrender.checks.marks import dark_stage, face_overexposure, face_stops, unlit_marks
 from showrender.checks.moves import live_moves
 from showrender.checks.problems import Problem, severity_rank
 from showrender.checks.states import ShowStates
@@ -62,7 +62,7 @@ class CheckReport:
 
 def run_checks(venue: Venue, states: ShowStates, config: ChecksConfig | None = None, *,
                timeline=None, patch=None, models=None, visibility: dict | None = None,
-               images: bool = True, check_gaps: bool = True, progress=None) -> CheckReport:
+               images: bool = True, check_gaps: bool = True, progress=None, recorded: bool = False) -> CheckReport:
     """Every enabled check of ``config`` (defaults when None).
 
     Args:
@@ -74,18 +74,20 @@ def run_checks(venue: Venue, states: ShowStates, config: ChecksConfig | None = N
         visibility: mark -> light -> shadow factor, for marks the passes cannot show.
         images: run the image checks (overexposure, flash).
         check_gaps: look for DMX gaps (off for a cue list's playback, which has none).
+        recorded: the show is a recording (live moves are the desk's, not this file's cues).
     """
     cfg = config or ChecksConfig()
     threads = torch.get_num_threads()
     if cfg.images.threads > 0:
         torch.set_num_threads(cfg.images.threads)
     try:
-        return _run(venue, states, cfg, timeline, patch, models, visibility, images, check_gaps, progress)
+        return _run(venue, states, cfg, timeline, patch, models, visibility, images, check_gaps, progress, recorded)
     finally:
         torch.set_num_threads(threads)
 
 
-def _run(venue, states, cfg, timeline, patch, models, visibility, images, check_gaps, progress) -> CheckReport:
+def _run(venue, states, cfg, timeline, patch, models, visibility, images, check_gaps, progress,
+         recorded=False) -> CheckReport:
     timings: dict[str, float] = {}
     problems: list[Problem] = []
     t = time.perf_counter()
@@ -97,7 +99,7 @@ def _run(venue, states, cfg, timeline, patch, models, visibility, images, check_
     timings["lux"] = time.perf_counter() - t
     t = time.perf_counter()
     positions = {l.id: l.position for l in venue.spec.lights}
-    problems += live_moves(states, cfg.live_moves, levels, positions)
+    problems += live_moves(states, cfg.live_moves, levels, positions, recorded=recorded)
     timings["moves"] = time.perf_counter() - t
     t = time.perf_counter()
     if timeline is not None and patch is not None:
@@ -117,8 +119,11 @@ def _run(venue, states, cfg, timeline, patch, models, visibility, images, check_
     scan = None
     if images and (cfg.overexposure.enabled or cfg.flash.enabled):
         t = time.perf_counter()
-        scan = scan_images(venue, states, cfg.images, cfg.flash, progress=progress)
+        scan = scan_images(venue, states, cfg.images, cfg.flash, progress=progress,
+                           highlight_level=cfg.overexposure.highlight_level)
         problems += overexposure(scan, states, cfg.overexposure, cfg.images)
+        stops = face_stops(lux.total[:, :, 1], states.exposure_ev, cfg.overexposure.skin_reflectance)
+        problems += washed_out(scan, states, cfg.overexposure, (stops, lux.marks))
         problems += flashes(scan, states, cfg.flash)
         timings["images"] = time.perf_counter() - t
     order = {s.cue: i for i, s in enumerate(states.cues)}

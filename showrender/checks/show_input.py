@@ -98,9 +98,11 @@ def show_states(prep, progress=None) -> tuple[ShowStates, Timeline]:
                        for u, s in sorted(levels.items())]
         prev, live = levels, rig.is_live(levels)
         look = rig.look(levels, t)
-        states, out = {}, {}
+        states, out, strobe = {}, {}, {}
         for fx in show.patch:
             beam = rig.beam(fx.id, rig.fixture_slots(levels, fx))
+            if beam.shutter == "strobe" and beam.intensity > 0 and beam.strobe_hz:
+                strobe[fx.id] = float(beam.strobe_hz)
             if fx.light in look.lights:
                 state = look.lights[fx.light]
                 full = beam.output_cd / pass_cd[fx.light]
@@ -110,7 +112,7 @@ def show_states(prep, progress=None) -> tuple[ShowStates, Timeline]:
                 full = 1.0
             states[fx.id] = state
             out[fx.id] = state.intensity / full * max(state.color) if full > 0 else 0.0
-        builder.add(states, out)
+        builder.add(states, out, strobe)
         if progress is not None and i % 2000 == 0:
             progress(i, prep.frame_count)
     result = builder.build(cue_spans(prep.segments))

@@ -74,6 +74,19 @@ class ShowStates:
     name: str = "show"
     warnings: list[str] = field(default_factory=list)
     state_level: np.ndarray | None = None  # (U,) output fraction of each state, when the builder was told
+    strobe_hz: np.ndarray | None = None  # (F, X) float32 strobe rate of each fixture (0: none), when told
+
+    def strobe_window(self) -> np.ndarray:
+        """(F,) int: frames in one period of the slowest strobe running at each frame (1: none),
+        as the frames see it: a strobe faster than half the frame rate is integrated by the
+        shutter into its alias (25 Hz at 30 fps pulses at 5 Hz in the frames), one at a
+        multiple of the frame rate into steady light (1)."""
+        if self.strobe_hz is None or not self.fixtures:
+            return np.ones(self.frames, dtype=np.int64)
+        seen = np.abs(self.strobe_hz - self.fps * np.round(self.strobe_hz / self.fps))
+        hz = np.where((self.strobe_hz > 0) & (seen > 1e-3), seen, np.inf).min(axis=1)
+        window = np.round(self.fps / np.where(np.isfinite(hz), hz, self.fps))
+        return np.clip(window, 1, 4 * self.fps).astype(np.int64)
 
     @property
     def frames(self) -> int:
@@ -137,6 +150,8 @@ class StatesBuilder:
         self._block = np.zeros((4096, len(self.fixtures)), dtype=np.int32)
         self._fill = 0
         self._last = np.zeros(len(self.fixtures), dtype=np.int32)
+        self._strobe: list[np.ndarray] = []  # (X,) per frame, once some frame named a strobe
+        self._last_strobe = np.zeros(len(self.fixtures), dtype=np.float32)
 
     def _id(self, column: int, state: LightState, level: float | None) -> int:
         if state.intensity <= 0 or max(state.color) <= 0:
@@ -153,19 +168,31 @@ class StatesBuilder:
             self.state_level.append(level)
         return u
 
-    def add(self, states: Mapping[str, LightState], levels: Mapping[str, float] | None = None) -> None:
+    def add(self, states: Mapping[str, LightState], levels: Mapping[str, float] | None = None,
+            strobe_hz: Mapping[str, float] | None = None) -> None:
         """One frame: fixture id -> state; fixtures not named are off. ``levels`` (fixture id ->
         output fraction) overrides ``intensity / full_intensity`` (for fixtures whose candela
-        at full changes with zoom)."""
+        at full changes with zoom); ``strobe_hz`` the strobe rate of fixtures whose shutter
+        strobes (the state is then one frame's integral of it)."""
         row = np.zeros(len(self.fixtures), dtype=np.int32)
         for fid, state in states.items():
             col = self.column[fid]
             row[col] = self._id(col, state, None if levels is None else levels.get(fid))
+        strobe = np.zeros(len(self.fixtures), dtype=np.float32)
+        for fid, hz in (strobe_hz or {}).items():
+            strobe[self.column[fid]] = hz
+        if strobe.any() and not self._strobe:
+            self._strobe = [np.zeros(len(self.fixtures), dtype=np.float32)] * self.frames
+        if self._strobe:
+            self._strobe.append(strobe)
+        self._last_strobe = strobe
         self._push(row)
 
     def repeat(self, n: int = 1) -> None:
         """``n`` more frames equal to the last one."""
         for _ in range(n):
+            if self._strobe:
+                self._strobe.append(self._last_strobe)
             self._push(self._last)
 
     def _push(self, row: np.ndarray) -> None:
@@ -187,5 +214,7 @@ class StatesBuilder:
         cues = cues if cues is not None else [CueSpan("1", "", 0, index.shape[0])]
         fixture_of = np.array(self.state_fixture, dtype=np.int32)
         fixture_of[0] = 0
+        strobe = np.stack(self._strobe) if self._strobe else None
         return ShowStates(self.fps, self.fixtures, self.states, fixture_of, index, cues,
-                          self.fog, self.exposure_ev, self.name, state_level=np.array(self.state_level))
+                          self.fog, self.exposure_ev, self.name, state_level=np.array(self.state_level),
+                          strobe_hz=strobe)

@@ -7,9 +7,20 @@ def _key(p) -> tuple:
     return (p.kind, p.cue, p.mark, p.fixture)
 
 
+def _lowest(report, req, pick) -> float:
+    """The mark's lowest lux over the frames its requirement covers (its cues' holds or times),
+    the figure the unlit-mark check compares with ``min_lux``."""
+    from showrender.checks.marks import _required_frames
+
+    states = report.states
+    need = _required_frames(req, states, states.cue_of_frame())
+    lux = report.lux.total[:, report.lux.marks.index(req.mark)][:, pick].min(axis=1)
+    return float(lux[need].min()) if need.any() else float("nan")
+
+
 def compare(home, away) -> dict:
     """Problems new in ``away`` and gone from ``home`` (matched by kind, cue, mark, fixture),
-    and each required mark's lowest lux over the show in both (in the requirement's measure)."""
+    and each required mark's lowest lux where it is required in both (in the requirement's measure)."""
     hk = {_key(p) for p in home.problems}
     ak = {_key(p) for p in away.problems}
     worst = {}
@@ -17,8 +28,8 @@ def compare(home, away) -> dict:
         for req in away.config.marks.requirements:
             if req.mark in home.lux.marks and req.mark in away.lux.marks:
                 pick = {"horizontal": [0], "vertical": [1]}.get(req.measure, [0, 1])
-                a = float(home.lux.total[:, home.lux.marks.index(req.mark)][:, pick].min())
-                b = float(away.lux.total[:, away.lux.marks.index(req.mark)][:, pick].min())
+                a = _lowest(home, req, pick)
+                b = _lowest(away, req, pick)
                 worst[req.mark] = {"home_min_lux": round(a, 3), "away_min_lux": round(b, 3)}
     return {
         "home_venue": home.venue,

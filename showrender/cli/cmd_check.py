@@ -8,6 +8,19 @@ from pathlib import Path
 import click
 
 
+def venue_path(show: Path, venue: Path) -> Path:
+    """``--venue`` as the docs write it: relative to the show file's folder (as the show's own
+    ``venue:``), else to the current folder; a folder with no venue.json is a one-line error."""
+    from showrender.errors import ShowrenderError
+
+    tried = [venue] if venue.is_absolute() else [show.parent / venue, venue]
+    for path in tried:
+        if (path / "venue.json").is_file():
+            return path.resolve()
+    where = " nor ".join(str(p.resolve()) for p in dict.fromkeys(tried))
+    raise ShowrenderError(f"--venue {venue}: no venue (a folder with venue.json) at {where}")
+
+
 @click.command("check")
 @click.argument("show", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the problems as JSON.")
@@ -16,7 +29,8 @@ import click
 @click.option("--fail-on", type=click.Choice(["error", "warning", "info"]), default="error", show_default=True,
               help="Exit 1 when a problem of this severity or worse is found.")
 @click.option("--venue", "other_venue", type=click.Path(file_okay=False, path_type=Path),
-              help="Check the show in another venue (aim marks re-solved there) and list what changes.")
+              help="Check the show in another venue (aim marks re-solved there) and list what changes; "
+                   "a relative path is taken from the show file's folder, as its venue: is.")
 @click.option("--no-images", is_flag=True, help="Skip the image checks (overexposure, flash).")
 def cli(show, json_path, html_dir, fail_on, other_venue, no_images):
     """Check SHOW for unlit marks, overexposure, dark cues, flashes, live moves and DMX faults.
@@ -34,15 +48,18 @@ def cli(show, json_path, html_dir, fail_on, other_venue, no_images):
     from showrender.checks.tour import compare
 
     console = Console(highlight=False)
+    if other_venue is not None:
+        other_venue = venue_path(show, other_venue)
     loaded, prep, states, timeline, config = load_for_check(show, other_venue)
     models = prep.rig.models
     report = run_checks(prep.venue, states, config, timeline=timeline, patch=loaded.patch, models=models,
-                        images=not no_images, check_gaps=loaded.timeline is not None)
+                        images=not no_images, check_gaps=loaded.timeline is not None,
+                        recorded=loaded.timeline is not None)
     if other_venue is not None:
         home = load_for_check(show, None)
         home_report = run_checks(home[1].venue, home[2], home[4], timeline=home[3], patch=home[0].patch,
                                  models=home[1].rig.models, images=not no_images,
-                                 check_gaps=home[0].timeline is not None)
+                                 check_gaps=home[0].timeline is not None, recorded=home[0].timeline is not None)
         report.tour = compare(home_report, report)
     print_report(report, console)
     if json_path is not None:

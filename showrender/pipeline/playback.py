@@ -67,7 +67,34 @@ def fixture_models(show: Show, positions: dict[str, tuple[float, float, float]])
             raise FormatError(show.path, f"patch[{i}].mode", str(err)) from None
         except UnknownDimmerCurve as err:
             raise FormatError(show.path, f"patch[{i}].dimmer_curve", str(err)) from None
+    check_addresses(show, out)
     return out
+
+
+def check_addresses(show: Show, models: dict[str, FixtureModel]) -> None:
+    """Refuse a patch whose footprints overlap or run past 512, naming the fixture and the
+    show file's line: two fixtures on one address would each read the other's DMX (a gobo
+    slot out of a pan byte...), and the render would stop later at some symptom of it."""
+    from showrender.model.patch import check_patch
+
+    footprints = {fx.id: models[fx.id].mode.footprint for fx in show.patch if fx.id in models}
+    problems = [p for p in check_patch(list(show.patch), footprints) if p.field == "address"]
+    if not problems:
+        return
+    first = problems[0]
+    i = next(k for k, fx in enumerate(show.patch) if fx.id == first.fixture)
+    fx = show.patch[i]
+    field = f"patch[{i}].address"
+    try:
+        from showrender.formats.yaml_fields import load_yaml
+
+        _, lines = load_yaml(show.path, "show file")
+        line = lines.get(field) or lines.get(f"patch[{i}]")
+    except (FormatError, OSError):
+        line = None
+    more = f" (and {len(problems) - 1} more patch problem(s): showrender patch check lists them)" if len(problems) > 1 else ""
+    raise FormatError(show.path, f"line {line}: {field}" if line else field,
+                      f"{fx.id} at {fx.universe}.{fx.address} ({footprints.get(fx.id)} channels): {first.message}{more}")
 
 
 def _value(slots: bytes | bytearray, offsets: tuple[int, ...]) -> int:

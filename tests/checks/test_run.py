@@ -53,8 +53,12 @@ def test_an_8_hz_strobe_over_the_whole_stage(venue):
         on = (t * 8.0) % 1.0 < 0.5
         return {"front": front(), "spot": spot(), "flood": flood(3.0 if on else 0.0)}
 
-    p = only(problems(venue, clean_cues() + [("3", 3.0, strobe), ("4", 2.0, clean_cues()[0][2])]), "flash")
-    assert p.cue == "3"
+    found = problems(venue, clean_cues() + [("3", 3.0, strobe), ("4", 2.0, clean_cues()[0][2])])
+    # the flood's pulses at 3x also wash the stage out: one event, not one per pulse
+    washed = [q for q in found if q.kind == "overexposure"]
+    assert len(washed) <= 1 and all(q.fixture == "flood" for q in washed), [q.message for q in found]
+    p = only([q for q in found if q.kind != "overexposure"], "flash")
+    assert p.cue == "3" and p.fixture == "flood"  # the fixture whose output flashes
     assert 4.0 <= p.start_s < 4.5 and 6.0 <= p.end_s <= 7.1
     assert p.measured > 3
 

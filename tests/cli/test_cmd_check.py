@@ -113,3 +113,57 @@ def test_tour_check_re_solves_aims_in_the_other_venue(tmp_path):
     assert tour["home_venue"] == "floor" and json.loads(out.read_text())["venue"] == "other", r.output
     lux = tour["marks"]["C"]
     assert lux["away_min_lux"] > 100 and lux["home_min_lux"] > 100  # re-aimed: still lit
+
+
+def _demo(tmp_path, edit=None):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    shutil.copytree(root / "venues" / "demo", tmp_path / "venues" / "demo")
+    (tmp_path / "cues").mkdir()
+    text = (root / "cues" / "demo.yaml").read_text()
+    if edit:
+        assert edit[0] in text
+        text = text.replace(*edit)
+    path = tmp_path / "cues" / "demo.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_a_patch_overlap_is_the_error_not_a_gobo(tmp_path):
+    """spot2 moved onto spot1's addresses: every command that plays the show names the overlap."""
+    show = _demo(tmp_path, ("address: 20, light: L2", "address: 10, light: L2"))
+    line = next(i for i, l in enumerate(show.read_text().splitlines(), 1) if "fixture: spot2" in l)
+    for args in (["show", "check", show], ["check", show, "--no-images"], ["render", show, "--out", tmp_path / "r"]):
+        r = CliRunner().invoke(cli, list(map(str, args)))
+        assert r.exit_code == 2, (args, r.output)
+        assert "overlap" in r.output and "spot2" in r.output and f"line {line}" in r.output, (args, r.output)
+        assert "gobo" not in r.output and r.output.count("\n") == 1
+
+
+def test_venue_is_taken_from_the_show_file_and_a_missing_one_is_one_line(tmp_path, monkeypatch):
+    show = make_project(tmp_path, CUES, header=HEAD,
+                        extra="checks:\n  marks: [{mark: C, min_lux: 100, measure: horizontal}]\n")
+    monkeypatch.chdir(tmp_path / "venues")  # elsewhere: ../venues/floor from here is not the venue
+    out = tmp_path / "tour.json"
+    r = check(show, "--venue", "../venues/floor", "--json", out, "--no-images")
+    assert r.exit_code in (0, 1), r.output
+    assert json.loads(out.read_text())["summary"]["tour"]["home_venue"] == "floor"
+    # the comparison is in the terminal report too
+    assert "tour: floor against home venue floor" in r.output and "C: lowest lux where required" in r.output
+    r = check(show, "--venue", "../venues/nowhere")
+    assert r.exit_code == 2 and "--venue ../venues/nowhere: no venue" in r.output and r.output.count("\n") == 1
+
+
+def test_tour_lowest_lux_is_where_the_mark_is_required(tmp_path):
+    """The demo requires DSC in cue 4 only: its home figure is cue 4's, not the blackout's 0."""
+    show = _demo(tmp_path)
+    out = tmp_path / "t.json"
+    html_dir = tmp_path / "h"
+    r = check(show, "--venue", "../venues/demo", "--json", out, "--no-images", "--html", html_dir)
+    doc = json.loads(out.read_text())
+    assert not [p for p in doc["problems"] if p["kind"] == "unlit_mark"], r.output  # the home check passes
+    dsc = doc["summary"]["tour"]["marks"]["DSC"]
+    assert dsc["home_min_lux"] >= 300 and dsc["away_min_lux"] == dsc["home_min_lux"]
+    page = (html_dir / "index.html").read_text()
+    assert 'id="tour-marks"' in page and 'data-mark="DSC"' in page
