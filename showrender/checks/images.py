@@ -378,7 +378,9 @@ def flashes(scan: ImageScan, states: ShowStates, cfg: FlashConfig) -> list[Probl
     for kind, failing, area, count, events in (
             ("flash", scan.general, scan.general_area, scan.general_flashes, scan.general_events),
             ("red_flash", scan.red, scan.red_area, scan.red_flashes, scan.red_events)):
-        for a, b in frame_runs(failing, np.zeros(states.frames, np.int32)):
+        # one event: failing frames under a second apart (the area hovering about its limit
+        # frame to frame as fades cross a strobe) are one run
+        for a, b in frame_runs(bridge(failing, _event_window(states)), np.zeros(states.frames, np.int32)):
             lo = max(0, a - window + 1)
             active = np.flatnonzero(events[lo:b] > 0) + lo
             first, last = (int(active[0]), int(active[-1])) if active.size else (a, b - 1)
