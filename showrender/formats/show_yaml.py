@@ -30,7 +30,7 @@ from showrender.formats.show_patch import patch_from_doc
 from showrender.formats.venue_json import read_venue_json
 from showrender.formats.yaml_fields import load_yaml, located
 from showrender.model.look import Fog
-from showrender.model.venue import Mark, mark_aim_name
+from showrender.model.venue import mark_aim_name
 from showrender.model.show import (
     Cue, Effect, FixtureLevels, MediaSpec, RenderSettings, Section, Show, VideoSettings,
 )
