@@ -298,12 +298,15 @@ def test_empty_modes_carry_a_warning(shared):
 
 
 def test_patch_check_warns_of_an_empty_mode(shared, tmp_path):
+    import json
+
     from click.testing import CliRunner
 
     from showrender.cli.main import cli
-    from synthetic import write_venue_json_only
 
-    write_venue_json_only(tmp_path / "venue", ["L1"])  # a whole venue.json: the one venue reader validates it all
+    (tmp_path / "venue").mkdir()
+    (tmp_path / "venue" / "venue.json").write_text(json.dumps({"format": "showrender-venue/1", "lights": [
+        {"id": "L1", "position": [0, 0, 6], "pass": "L1.exr", "pass_intensity": 100}]}))
     show = tmp_path / "show.yaml"
     show.write_text("showrender: 1\nname: T\nvenue: venue\npatch:\n"
                     f"  - {{fixture: p1, profile: '{shared / ADJ}', mode: '9 CH', universe: 1, address: 1, light: L1}}\n")
@@ -457,3 +460,26 @@ def test_too_many_modes_or_geometries_are_refused(tmp_path):
     (tmp_path / "m.gdtf").write_bytes(buf.getvalue())
     with pytest.raises(FormatError, match="DMX modes, more than the limit of 1024"):
         gdtf.read(tmp_path / "m.gdtf")
+
+
+def test_hsb_modes_mix_red_and_rest_white(shared):
+    """ADB Klemantis 'Default HSV' (one hue) and Astera AX2 '99: D CCT GM HUE SAT' (a hue per pixel)."""
+    for rel, mode in ((ADB, "Default HSV"), (ASTERA, "99: D CCT GM HUE SAT")):
+        model = FixtureModel(_load(shared, rel), mode)
+        assert min(model.evaluate(bytes(model.defaults())).color) > 0.95  # saturation 0: white
+        for hexc, want in (("#ff0000", (1.0, 0.0, 0.0)), ("#0000ff", (0.0, 0.0, 1.0))):
+            dmx, warnings = model.encode(BeamTarget(intensity=1.0, color=hexc))
+            assert not [w for w in warnings if "colour" in w]
+            assert model.evaluate(bytes(dmx)).color == pytest.approx(want, abs=0.03), (rel, hexc)
+
+
+def test_cie_modes_mix_red(shared):
+    """Astera AX2 '93: D16 X Y': colour as CIE_X/CIE_Y (0..0.8); the file's default x,y is a warm white."""
+    prof = _load(shared, ASTERA)
+    x = next(ch for ch in prof.channels.values() if ch.name.endswith("_CIE_X"))
+    assert x.capabilities[0].type == "ColorChromaticity" and x.capabilities[0].extra["axis"] == "x"
+    model = FixtureModel(prof, "93: D16 X Y")
+    warm = model.evaluate(bytes(model.defaults())).color
+    assert warm[0] == pytest.approx(1.0) and 0.6 < warm[2] < 0.9
+    dmx, _ = model.encode(BeamTarget(intensity=1.0, color="#ff0000"))
+    assert _is_red(model.evaluate(bytes(dmx)).color)

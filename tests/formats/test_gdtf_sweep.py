@@ -31,21 +31,12 @@ CANNOT = {
     ("Custom@Roxx_Cluster_B4_FC.gdtf", r"DMX Mode"): ("red", "no colour channel in the file"),
     ("MomentFactory-resources-test.gdtf", r"DMX Mode"): ("red", "no colour channel in the file"),
     ("Custom@Light Instr Robe ColorWash 2500 AT.gdtf", r"DMX Mode"): ("red", "no colour channel in the file"),
-    # Astera: colour given as CIE x/y only (not modelled yet)
-    ("Astera LED Technology@AX2-100 PixelBar.gdtf", r"\d+: .*\b(X Y|XY)\b.*"): ("red", "colour as CIE_X/CIE_Y only"),
     # Astera effect modes: colour from ColorMacro programs / virtual wheels of effects
     ("Astera LED Technology@AX2-100 PixelBar.gdtf", r"15: Effect Mode Fix"): ("red", "colour only as effect programs"),
 }
 
-#: Failures awaiting the physical model (showrender/dmx/model.py), not the reader: allowed to pass.
-PENDING = {
-    # intensity alone leaves emitters at their file defaults (0): issue 10's "intensity 1 renders black"
-    ("ADB@Klemantis_AS_1000@Revision_1.gdtf", r"(Default|Extended) (RGB|CMY)|Extended HSV"): ("intensity", "emitters at 0"),
-    ("SGM_Light@P-6@Rev_B.gdtf", r"40 Channel CTC"): ("intensity", "blue emitters' default full, red/green 0"),
-    # HSB_Hue/HSB_Saturation are read (ColorHue, ColorSaturation); the model does not use them yet
-    ("ADB@Klemantis_AS_1000@Revision_1.gdtf", r"Default HSV"): ("red", "HSB only"),
-    ("Astera LED Technology@AX2-100 PixelBar.gdtf", r"\d+: .*(HUE SAT|H SAT).*"): ("red", "HSB only"),
-}
+#: Failures awaiting the physical model (showrender/dmx/model.py), not the reader: allowed to pass (none left).
+PENDING: dict = {}
 
 
 def _files(shared: Path, tmp: Path) -> list[Path]:
