@@ -298,15 +298,12 @@ def test_empty_modes_carry_a_warning(shared):
 
 
 def test_patch_check_warns_of_an_empty_mode(shared, tmp_path):
-    import json
-
     from click.testing import CliRunner
 
     from showrender.cli.main import cli
+    from synthetic import write_venue_json_only
 
-    (tmp_path / "venue").mkdir()
-    (tmp_path / "venue" / "venue.json").write_text(json.dumps({"format": "showrender-venue/1", "lights": [
-        {"id": "L1", "position": [0, 0, 6], "pass": "L1.exr", "pass_intensity": 100}]}))
+    write_venue_json_only(tmp_path / "venue", ["L1"])  # a whole venue.json: the one venue reader validates it all
     show = tmp_path / "show.yaml"
     show.write_text("showrender: 1\nname: T\nvenue: venue\npatch:\n"
                     f"  - {{fixture: p1, profile: '{shared / ADJ}', mode: '9 CH', universe: 1, address: 1, light: L1}}\n")
