@@ -19,8 +19,14 @@ def list_cmd() -> None:
 
     for key in builtin_keys():
         prof = load_builtin(key)
-        modes = ", ".join(f"{m.name} ({m.footprint})" for m in prof.modes)
+        modes = ", ".join(f"{_mode_label(m)} ({m.footprint})" for m in prof.modes)
         click.echo(f"{key:<24} {prof.manufacturer} {prof.name}: {modes}")
+
+
+def _mode_label(mode) -> str:
+    """A mode's name with the short name it also answers to (``mode: standard`` in a patch)."""
+    short = mode.short_name
+    return f"{mode.name} [{short}]" if short and short != mode.name else mode.name
 
 
 def profile_json(prof, mode_name: str | None = None) -> dict:
@@ -41,7 +47,8 @@ def profile_json(prof, mode_name: str | None = None) -> dict:
             if mc.byte:
                 attr = f"{attr} ({'fine' if mc.byte == 1 else 'ultra fine'})"
             chans.append({"offset": mc.offset + 1, "name": mc.name, "attribute": attr})
-        out["modes"].append({"name": m.name, "footprint": m.footprint, "channels": chans})
+        out["modes"].append({"name": m.name, "short_name": m.short_name, "footprint": m.footprint,
+                             "channels": chans})
     p = prof.physical
     out["physical"] = {"lumens": p.lumens, "color_temperature_k": p.color_temperature_k,
                        "lens_deg": list(p.lens_deg) if p.lens_deg else None,
@@ -78,7 +85,8 @@ def show(path_or_key: str, mode_name: str | None, as_json: bool) -> None:
         return
     click.echo(f"{prof.manufacturer} {prof.name}  [{prof.format}]")
     for m in doc["modes"]:
-        click.echo(f"mode {m['name']!r}: {m['footprint']} DMX address(es)")
+        also = f" (also {m['short_name']!r})" if m["short_name"] and m["short_name"] != m["name"] else ""
+        click.echo(f"mode {m['name']!r}{also}: {m['footprint']} DMX address(es)")
         for c in m["channels"]:
             click.echo(f"  {c['offset']:>3}  {c['name']:<32} {c['attribute']}")
     names = [m["name"] for m in doc["modes"]]

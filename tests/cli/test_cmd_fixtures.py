@@ -38,8 +38,25 @@ def test_fixtures_show_a_file_and_a_mode(shared):
 
 def test_fixtures_show_text_and_errors(tmp_path):
     r = CliRunner().invoke(cli, ["fixtures", "show", "vari-lite/vl2500-wash"])
-    assert r.exit_code == 0 and "mode 'Normal': 15 DMX address(es)" in r.output
+    assert r.exit_code == 0 and "mode 'Normal' (also 'standard'): 15 DMX address(es)" in r.output
     bad = tmp_path / "x.json"
     bad.write_text("{")
     r = CliRunner().invoke(cli, ["fixtures", "show", str(bad)])
     assert r.exit_code == 2 and r.output.count("\n") == 1 and "invalid JSON" in r.output
+
+
+def test_list_and_show_name_every_name_a_mode_answers_to():
+    """The demo patches `mode: standard`: both listings show that short name beside `Standard`."""
+    from click.testing import CliRunner
+
+    from showrender.cli.main import cli
+
+    listing = CliRunner().invoke(cli, ["fixtures", "list"])
+    assert listing.exit_code == 0, listing.output
+    spot = next(line for line in listing.output.splitlines() if line.startswith("generic/moving-spot"))
+    assert "Standard [standard] (19)" in spot
+    shown = CliRunner().invoke(cli, ["fixtures", "show", "generic/moving-spot", "--mode", "standard"])
+    assert shown.exit_code == 0, shown.output
+    assert "mode 'Standard' (also 'standard'): 19 DMX address(es)" in shown.output
+    as_json = CliRunner().invoke(cli, ["fixtures", "show", "generic/moving-spot", "--json"])
+    assert '"short_name": "standard"' in as_json.output
