@@ -43,7 +43,17 @@ def print_report(report: CheckReport, console=None) -> None:
     for p in report.problems:
         groups.setdefault(p.cue, []).append(p)
     labels = {s.cue: s.label for s in report.states.cues}
-    for cue, items in sorted(groups.items(), key=lambda kv: (kv[0] is None, kv[1][0].start_s)):
+    ordered = sorted(groups.items(), key=lambda kv: (kv[0] is None, kv[1][0].start_s))
+    if not console.is_terminal:
+        # A log, a pipe or a file: one problem per line, never wrapped, so grep
+        # and a CI log read it whole (rich would wrap at 80 columns).
+        for cue, items in ordered:
+            for p in items:
+                where = ", ".join(x for x in (p.mark, p.fixture) if x) or "-"
+                cue_text = f"cue {cue}" if cue is not None else "whole show"
+                console.print(f"{p.severity}  {cue_text}  {p.kind}  {_time(p.start_s)}-{_time(p.end_s)}  "
+                              f"{where}  {p.message}", markup=False, soft_wrap=True)
+    for cue, items in ordered if console.is_terminal else ():
         title = f"cue {cue}" + (f" - {labels[cue]}" if labels.get(cue) else "") if cue is not None else "whole show"
         table = Table(title=title, title_justify="left", show_lines=False, expand=False)
         for col in ("severity", "kind", "time", "where", "problem"):
@@ -58,11 +68,12 @@ def print_report(report: CheckReport, console=None) -> None:
     console.print(f"{report.show} in {report.venue}: {s['frames']} frames ({_time(s['duration_s'])}), "
                   f"{s['cues']} cues: [bold red]{sev['error']} errors[/], [yellow]{sev['warning']} warnings[/], "
                   f"[cyan]{sev['info']} notes[/]" if report.problems else
-                  f"{report.show} in {report.venue}: {s['frames']} frames, {s['cues']} cues: no problems")
+                  f"{report.show} in {report.venue}: {s['frames']} frames, {s['cues']} cues: no problems",
+                  soft_wrap=not console.is_terminal)
     for line in tour_lines(report):
-        console.print(line, markup=False)
+        console.print(line, markup=False, soft_wrap=not console.is_terminal)
     for w in report.warnings:
-        console.print(f"[dim]note: {w}[/]")
+        console.print(f"[dim]note: {w}[/]", soft_wrap=not console.is_terminal)
 
 
 def tour_lines(report: CheckReport) -> list[str]:

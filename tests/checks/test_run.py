@@ -79,3 +79,28 @@ def test_a_move_in_black_is_fine(venue):
                            ("4", 1.0, {"front": front(), "spot": spot(0.0, aim=(-1.0, 1.5, 0.0)), "flood": flood(0.3)}),
                            ("5", 1.0, {"front": front(), "spot": spot(1.0, aim=(-1.0, 1.5, 0.0)), "flood": flood(0.3)})]
     assert problems(venue, cues) == []
+
+
+def test_report_is_one_unwrapped_line_per_problem_off_a_terminal(venue):
+    """A log or pipe gets one line per problem, never wrapped at 80 columns; a terminal gets the tables."""
+    import io
+
+    from rich.console import Console
+
+    from showrender.checks.report import print_report
+
+    cues = clean_cues() + [("3", 2.0, {"front": front(0.0), "spot": spot(), "flood": flood(1.0)})]
+    checks = {"marks": [{"mark": "SL", "min_lux": 60, "cues": [1, 2, 3]}]}
+    report = run_checks(venue, build(cues), parse_checks(checks))
+    assert report.problems
+    piped = io.StringIO()
+    print_report(report, Console(file=piped, width=80, force_terminal=False))
+    lines = piped.getvalue().splitlines()
+    problem_lines = [line for line in lines if line.startswith(("error  ", "warning  ", "info  "))]
+    assert len(problem_lines) == len(report.problems)
+    assert any(len(line) > 80 for line in problem_lines)  # the message is whole, not folded
+    for line, p in zip(problem_lines, report.problems):
+        assert line.endswith(p.message) and "  cue 3  unlit_mark  " in line
+    tty = io.StringIO()
+    print_report(report, Console(file=tty, width=100, force_terminal=True))
+    assert "severity" in tty.getvalue()  # the table header
