@@ -160,11 +160,14 @@ def scale_venue(venue: Venue, scale: float) -> Venue:
     hit = venue.hit[c: h * k: k, c: w * k: k].contiguous()
     cam = venue.spec.camera
     # keep the field of view of the kept pixels: the cropped width is w * k of the original
+    from showrender.kernel.camera import fov_tangents
+
     fov = cam.fov_deg
+    tan_x, tan_y = fov_tangents(cam.fov_deg, cam.width, cam.height, cam.fov_axis)
     if cam.fov_axis == "x" and w * k != cam.width:
-        fov = math.degrees(2 * math.atan(math.tan(math.radians(fov) / 2) * w * k / cam.width))
+        fov = math.degrees(2 * math.atan(tan_x * w * k / cam.width))
     if cam.fov_axis == "y" and h * k != cam.height:
-        fov = math.degrees(2 * math.atan(math.tan(math.radians(fov) / 2) * h * k / cam.height))
+        fov = math.degrees(2 * math.atan(tan_y * h * k / cam.height))
     spec = replace(venue.spec, camera=replace(cam, width=w, height=h, fov_deg=fov))
     return Venue(spec=spec, positions=positions, hit=hit, passes=passes, gobo_images=venue.gobo_images)
 

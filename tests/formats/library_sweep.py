@@ -89,18 +89,35 @@ def qxf_modes(path: Path) -> dict[str, list[str | None]]:
 
 
 def gdtf_footprints(path: Path) -> dict[str, int]:
-    """DMX mode name -> the highest offset any of its channels occupies (GDTF offsets are 1-based)."""
+    """DMX mode name -> the highest offset any of its channels occupies (GDTF offsets are 1-based).
+
+    A channel of a geometry that the mode's root geometry references (pixels of
+    a bar, heads of a cluster) repeats at each GeometryReference's DMXOffset
+    of break 1, so its top address is that offset - 1 plus its own.
+    """
     with zipfile.ZipFile(path) as zf:
         root = SafeET.fromstring(zf.read("description.xml"))
+    tops = {g.get("Name"): g for g in root.iter() if g.get("Name") and g.tag in _GEOMETRY_TAGS}
     out = {}
     for mode in root.iter("DMXMode"):
+        shifts: dict[str, list[int]] = {}
+        base = tops.get(mode.get("Geometry"))
+        for ref in (base.iter("GeometryReference") if base is not None else ()):
+            for brk in ref.iter("Break"):
+                if brk.get("DMXBreak", "1") == "1" and (brk.get("DMXOffset") or "").isdigit():
+                    shifts.setdefault(ref.get("Geometry"), []).append(int(brk.get("DMXOffset")) - 1)
         top = 0
         for ch in mode.iter("DMXChannel"):
             offs = [int(x) for x in (ch.get("Offset") or "").split(",") if x.strip().isdigit()]
             if offs and (ch.get("DMXBreak") in (None, "", "1", "Overwrite")):
-                top = max(top, *offs)
+                top = max(top, *(o + s for o in offs for s in shifts.get(ch.get("Geometry"), [0])))
         out[mode.get("Name")] = top
     return out
+
+
+_GEOMETRY_TAGS = {"Geometry", "Axis", "FilterBeam", "FilterColor", "FilterGobo", "FilterShaper", "Beam",
+                  "MediaServerLayer", "MediaServerCamera", "MediaServerMaster", "Display", "Laser",
+                  "WiringObject", "Inventory", "Structure", "Support", "Magnet"}
 
 
 def check_order(prof, mode, names: list[str | None]) -> list[str]:
