@@ -681,6 +681,18 @@ def _uv_at(buf: bytes, pos: int) -> tuple[int, int]:
             raise ValueError("varint longer than 64 bits")
 
 
+def _text_at(buf: bytes, pos: int, end: int) -> tuple[str, int]:
+    """A varint length and that many bytes of UTF-8 at ``pos``: (text, next position).
+
+    IndexError when the text would run past ``end`` (the block's records), as
+    :func:`_uv_at` past the buffer: the caller names it.
+    """
+    size, pos = _uv_at(buf, pos)
+    if pos + size > end:
+        raise IndexError
+    return buf[pos : pos + size].decode(), pos + size
+
+
 def _decode_records(raw: bytes, records: int) -> tuple[list[Frame], list[Gap], list[Count]]:
     """The records of one decompressed block payload.
 
@@ -707,11 +719,8 @@ def _decode_records(raw: bytes, records: int) -> tuple[list[Frame], list[Gap], l
                 sid, pos = _uv_at(buf, pos)
                 universe, pos = _uv_at(buf, pos)
                 start_code = buf[pos]
-                length, pos = _uv_at(buf, pos + 1)
-                if pos + length > end:
-                    raise IndexError
-                streams[sid] = (universe, start_code, buf[pos : pos + length].decode())
-                pos += length
+                source, pos = _text_at(buf, pos + 1, end)
+                streams[sid] = (universe, start_code, source)
                 continue
             n += 1
             b = buf[pos]
@@ -787,20 +796,12 @@ def _decode_records(raw: bytes, records: int) -> tuple[list[Frame], list[Gap], l
             elif kind == REC_GAP:
                 length, pos = _uv_at(buf, pos)
                 u, pos = _uv_at(buf, pos)
-                size, pos = _uv_at(buf, pos)
-                if pos + size > end:
-                    raise IndexError
-                reason = buf[pos : pos + size].decode()
-                pos += size
+                reason, pos = _text_at(buf, pos, end)
                 gaps.append(Gap(t, t + length, None if u == 0 else u - 1, reason))
             elif kind == REC_COUNT:
                 u, pos = _uv_at(buf, pos)
                 k, pos = _uv_at(buf, pos)
-                size, pos = _uv_at(buf, pos)
-                if pos + size > end:
-                    raise IndexError
-                name = buf[pos : pos + size].decode()
-                pos += size
+                name, pos = _text_at(buf, pos, end)
                 counts.append(Count(t, name, k, None if u == 0 else u - 1))
             else:
                 raise ValueError(f"unknown record kind {kind}")
