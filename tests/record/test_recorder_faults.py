@@ -24,16 +24,9 @@ from showrender.record import recorder as recorder_module
 from showrender.record.recorder import Recorder
 from showrender.record import udp_source
 from showrender.record.udp_source import ArtnetSource
+from loopback import free_udp_port
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def record_cli(*args) -> object:

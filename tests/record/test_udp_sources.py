@@ -16,6 +16,7 @@ from showrender.protocols.artnet import build_artdmx, build_artpoll, build_artsy
 from showrender.protocols.sacn import build_sacn, multicast_group
 from showrender.record.recorder import Recorder
 from showrender.record.udp_source import ArtnetSource, SacnSource
+from loopback import free_udp_port
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -85,14 +86,6 @@ def test_sacn_priority_sequence_and_multicast_groups(tmp_path):
     assert tl.totals() == {"out_of_order": 1, "sequence_lost": 1, "sacn_preview": 1}
     state = tl.state_at(tl.frames[-1].t_us)
     assert state.levels[1] == b"\x14" and state.winner[1] == "sacn:" + b.hex() + "|showrender"  # priority 150 wins, named
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def test_sigkill_mid_stream_keeps_all_but_the_last_half_second(tmp_path):
