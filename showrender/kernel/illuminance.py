@@ -8,11 +8,10 @@ weighted to luminance by :data:`LUMA`.
 
 from __future__ import annotations
 
-import math
-
 import torch
 
 from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
+from showrender.kernel.shadow import direction_texel
 
 LUMA = (0.2126, 0.7152, 0.0722)  # Rec.709 luminance weights: photometric share of linear RGB
 
@@ -84,9 +83,8 @@ def distance_map_visibility(distance: torch.Tensor, light_pos: torch.Tensor, poi
     rel = points.double() - light_pos.double()
     d = rel.norm(dim=-1)
     h, w = distance.shape
-    phi = torch.atan2(rel[:, 1], rel[:, 0])
-    theta = torch.asin((rel[:, 2] / d.clamp_min(1e-12)).clamp(-1.0, 1.0))
-    col = torch.floor((phi + math.pi) / (2 * math.pi) * w).long() % w  # longitude wraps
-    row = torch.floor((math.pi / 2 - theta) / math.pi * h).long().clamp(0, h - 1)
+    col, row = direction_texel(rel, h, w)
+    col = torch.floor(col).long() % w  # longitude wraps
+    row = torch.floor(row).long().clamp(0, h - 1)
     first = distance.double()[row, col]
     return (d <= first + bias_m + bias_rel * d).float()
