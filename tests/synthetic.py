@@ -100,3 +100,31 @@ def write_venue_json_only(root: Path, light_ids, position=(0.0, 0.0, 6.0)) -> Pa
                       for i in light_ids]}
     (root / "venue.json").write_text(json.dumps(doc))
     return root
+
+
+def box_distance_map(light, lo, hi, rows: int, floor: bool = True) -> np.ndarray:
+    """(rows, 2 rows) float32 lat-long distance map (FORMATS.md ``lights[].shadow``) seen from
+    ``light``: the exact ray/box distance to the axis-aligned box ``lo``..``hi`` (metres,
+    world), else to the floor z = 0 when ``floor``, else NOTHING_HIT."""
+    from showrender.kernel.shadow import NOTHING_HIT, texel_directions
+
+    dirs = texel_directions(rows, 2 * rows).numpy()
+    t_box = ray_box_distance(np.asarray(light, float), dirs, lo, hi)
+    dist = np.full(dirs.shape[:2], NOTHING_HIT)
+    if floor:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_floor = -light[2] / dirs[..., 2]
+        dist = np.where(np.isfinite(t_floor) & (t_floor > 0), t_floor, dist)
+    return np.minimum(dist, t_box).astype(np.float32)
+
+
+def ray_box_distance(origin: np.ndarray, dirs: np.ndarray, lo, hi) -> np.ndarray:
+    """(...) distance along unit ``dirs`` (..., 3) from ``origin`` to the box ``lo``..``hi``, inf on a miss (slabs)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / dirs
+        a, b = (lo - origin) * inv, (hi - origin) * inv
+    near = np.nanmax(np.minimum(a, b), axis=-1)
+    far = np.nanmin(np.maximum(a, b), axis=-1)
+    hit = (far >= near) & (far > 0)
+    return np.where(hit, np.maximum(near, 0.0), np.inf)

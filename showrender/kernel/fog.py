@@ -16,6 +16,7 @@ import math
 import torch
 
 from showrender.kernel.beam import gobo_uv, sample_gobo
+from showrender.kernel.shadow import shadow_lookup
 
 _BIG = 1e30
 # Distances from the fixture below this (metres) count as this: a point
@@ -95,13 +96,20 @@ def march_fog(
     gobos: torch.Tensor | None,
     sigma_t: torch.Tensor,
     anisotropy: torch.Tensor,
+    shadow_texels: torch.Tensor | None = None,
+    shadow_offset: torch.Tensor | None = None,
+    shadow_rows: torch.Tensor | None = None,
+    origin_world: torch.Tensor | None = None,
+    dir_world: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """In-scattered light along camera rays, for a unit-intensity beam.
 
     Marches ``K`` stratified, jittered steps inside ``[ta, tb]`` and sums
-    ``mask * gobo * phase * exp(-sigma_t (r + t)) / r^2`` times the step;
-    the caller multiplies by ``sigma_s`` and the beam's intensity (cd).
-    ``r`` is kept at MIN_DISTANCE or more.
+    ``mask * gobo * phase * exp(-sigma_t (r + t)) / r^2`` times the step
+    (times, with a distance map, the fraction of the fixture that sees the
+    sample: :func:`~showrender.kernel.shadow.shadow_lookup`); the caller
+    multiplies by ``sigma_s`` and the beam's intensity (cd). ``r`` is kept
+    at MIN_DISTANCE or more.
 
     Shapes: every argument broadcasts to the rays' shape R (for example
     (items, pixels)), with a trailing axis where noted.
@@ -117,6 +125,12 @@ def march_fog(
         gobo_index: long into ``gobos`` (G, S, S, C), or ``gobos`` None for
             open beams.
         sigma_t, anisotropy: extinction (1/m) and Henyey-Greenstein g.
+        shadow_texels: (T,) the scene's distance maps, flattened, or None:
+            unshadowed (no fetch at all).
+        shadow_offset, shadow_rows: R long, where each ray's light's map
+            starts in ``shadow_texels`` and its height (width = 2 x height).
+        origin_world, dir_world: R + (3,), camera minus fixture position and
+            the unit ray direction on world axes (the maps' axes).
 
     Returns:
         R + (C,), radiance per unit sigma_s and per candela (C = 1 when open).
@@ -146,6 +160,11 @@ def march_fog(
     cos_phase = (-(b + t) / r).clamp(-1.0, 1.0)
     denom = hg_a - hg_b * cos_phase  # 1 + g^2 - 2 g cos
     weight = mask * hg_num * torch.exp(-sigma_t[..., None] * (r + t)) / (r2 * denom * denom.sqrt())
+    if shadow_texels is not None:
+        # World offsets from the light (3 multiply-adds a step), not the beam frame's.
+        wx, wy, wz = (origin_world[..., i, None] + t * dir_world[..., i, None] for i in range(3))
+        weight = weight * shadow_lookup(shadow_texels, shadow_offset[..., None], shadow_rows[..., None],
+                                        wx, wy, wz, r)
     if gobos is None:  # open beams
         return (weight.sum(dim=-1) * (length / steps))[..., None]
     u, v = gobo_uv(ox + t * dx, oy + t * dy, z, tan_half[..., None])

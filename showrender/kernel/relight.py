@@ -17,7 +17,7 @@ chunks keep temporaries near the cache; the CPU is memory bound.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
@@ -51,6 +51,13 @@ class SceneTensors:
     tile_axis, tile_spread: (Nt, 3), (Nt,) mean camera ray of the tile and
         the tangent of the largest angle of any of its rays to it.
     height, width: the image size.
+    shadow_texels: (T,) the distance maps of the lights that have one
+        (FORMATS.md ``lights[].shadow``), each flattened row-major, one after
+        the other, metres (float16 storage is fine: +inf is "nothing hit");
+        None when no light has one.
+    shadow_offset, shadow_rows: (L,) long, where light l's map starts in
+        ``shadow_texels`` and its height H (width 2 H); rows 0 = no map, the
+        fog of that light is unshadowed and fetches nothing.
     """
 
     positions: torch.Tensor
@@ -70,6 +77,9 @@ class SceneTensors:
     tile_spread: torch.Tensor
     height: int
     width: int
+    shadow_texels: torch.Tensor | None = None
+    shadow_offset: torch.Tensor | None = field(default=None)
+    shadow_rows: torch.Tensor | None = field(default=None)
 
 
 @dataclass
@@ -132,6 +142,7 @@ def make_scene(
     t_max: torch.Tensor,
     gobos: torch.Tensor | None = None,
     jitter: torch.Tensor | None = None,
+    shadow_maps: list[torch.Tensor | None] | None = None,
 ) -> SceneTensors:
     """Build the tiled scene from image-order tensors.
 
@@ -140,6 +151,8 @@ def make_scene(
         light_pos: (L, 3); pass_intensity: (L,); camera_pos: (3,);
         view_dirs: (H, W, 3) unit; t_max: (H, W); gobos: (G, Sg, Sg, C) or
         None for open only; jitter: (H, W, K) or None.
+        shadow_maps: per light, its (Hs, 2 Hs) lat-long distance map in
+            metres (kept in its dtype) or None, or None for no maps at all.
     """
     height, width = hit.shape
     device = positions.device
@@ -163,6 +176,7 @@ def make_scene(
     cos_spread = torch.where(real, (view_t * axis[:, None]).sum(-1), torch.ones_like(tmax_t)).amin(dim=1)
     cos_spread = cos_spread.clamp(1e-6, 1.0)
     spread = (1.0 - cos_spread * cos_spread).clamp_min(0).sqrt() / cos_spread
+    texels, offset, rows = _flat_shadow_maps(shadow_maps, light_pos.shape[0], device)
     return SceneTensors(
         positions=pos_t, hit=hit_t, passes=to_tiles(passes, height, width),
         light_index=torch.arange(passes.shape[0], device=device),
@@ -172,7 +186,28 @@ def make_scene(
         jitter=to_tiles(jitter.float(), height, width),
         tile_center=center, tile_radius=radius, tile_axis=axis, tile_spread=spread,
         height=height, width=width,
+        shadow_texels=texels, shadow_offset=offset, shadow_rows=rows,
     )
+
+
+def _flat_shadow_maps(maps, lights, device):
+    """One flat texel buffer for all maps (they may differ in size), with each light's offset and height."""
+    offset = torch.zeros(lights, dtype=torch.long, device=device)
+    rows = torch.zeros(lights, dtype=torch.long, device=device)
+    if maps is None or all(m is None for m in maps):
+        return None, offset, rows
+    if len(maps) != lights:
+        raise ValueError(f"{len(maps)} shadow maps for {lights} lights")
+    parts, start = [], 0
+    for l, m in enumerate(maps):
+        if m is None:
+            continue
+        if m.ndim != 2 or m.shape[1] != 2 * m.shape[0]:
+            raise ValueError(f"shadow map {l} has shape {tuple(m.shape)}, expected (H, 2H)")
+        offset[l], rows[l] = start, m.shape[0]
+        parts.append(m.reshape(-1))
+        start += m.numel()
+    return torch.cat(parts).to(device), offset, rows
 
 
 def _cone_hits_spheres(apex, axis, half, center, radius):
@@ -256,12 +291,13 @@ def relight(
             out.index_add_(0, look * tiles + tile, value)
     if marching:
         march = compiled_march() if compiled else march_fog
-        for items in _by_gobo(fog_items(scene, beams), beams):
-            chunk = max(1, _FOG_CHUNK // (size * steps))
-            for start in range(0, items.shape[0], chunk):
-                look, light, tile = items[start : start + chunk].unbind(1)
-                value = _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march)
-                out.index_add_(0, look * tiles + tile, value)
+        for by_gobo in _by_gobo(fog_items(scene, beams), beams):
+            for items, shadowed in _by_shadow(by_gobo, scene):
+                chunk = max(1, _FOG_CHUNK // (size * steps))
+                for start in range(0, items.shape[0], chunk):
+                    look, light, tile = items[start : start + chunk].unbind(1)
+                    value = _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march, shadowed)
+                    out.index_add_(0, look * tiles + tile, value)
     return from_tiles(out.reshape(n, tiles, size, 3), scene.height, scene.width)
 
 
@@ -282,6 +318,14 @@ def _by_gobo(items: torch.Tensor, beams: BeamParams) -> list[torch.Tensor]:
     """Items of open beams and items with a gobo, apart: open ones skip the lookups."""
     uses = beams.gobo[items[:, 0], items[:, 1]] > 0
     return [part for part in (items[~uses], items[uses]) if part.shape[0]]
+
+
+def _by_shadow(items: torch.Tensor, scene: SceneTensors) -> list[tuple[torch.Tensor, bool]]:
+    """Items of lights without a distance map and with one, apart: the former fetch nothing."""
+    if scene.shadow_texels is None:
+        return [(items, False)]
+    has = scene.shadow_rows[items[:, 1]] > 0
+    return [(part, flag) for part, flag in ((items[~has], False), (items[has], True)) if part.shape[0]]
 
 
 def _shade_surface(scene, flat, look, light, tile, lights, sigma_t):
@@ -305,8 +349,9 @@ def _shade_surface(scene, flat, look, light, tile, lights, sigma_t):
     return weight * pass_px * flat["rgb"][nl][:, None]
 
 
-def _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march):
-    """(A, S, 3) single-scattered light of items (look, light, tile)."""
+def _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march, shadowed=False):
+    """(A, S, 3) single-scattered light of items (look, light, tile); ``shadowed``: all
+    their lights have distance maps, and the march fetches them."""
     nl = look * lights + light
     frame = flat["frame"][nl]  # (A, 3, 3)
     view = scene.view_dirs[tile]  # (A, S, 3)
@@ -324,12 +369,17 @@ def _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march):
     if item.numel() == 0:
         return out
     gobo = flat["gobo"][nl][item]
+    shadow = {}
+    if shadowed:
+        ray_light = light[item]
+        shadow = dict(shadow_texels=scene.shadow_texels, shadow_offset=scene.shadow_offset[ray_light],
+                      shadow_rows=scene.shadow_rows[ray_light], origin_world=origin[item], dir_world=view[item, pixel])
     scattered = march(
         ta[item, pixel], tb[item, pixel], scene.jitter[tile[item], pixel, :steps],
         origin_frame[item, 0], dir_frame[item, pixel], b[item, pixel],
         half[item, 0], isw[item, 0], cos_h[item, 0], tan_h[item, 0],
         gobo, scene.gobos if bool((gobo > 0).any()) else None,
-        fog.sigma_t[look[item]], fog.anisotropy[look[item]],
+        fog.sigma_t[look[item]], fog.anisotropy[look[item]], **shadow,
     )  # (M, C)
     scale = flat["rgb"][nl[item]] * (scene.pass_intensity[light[item]] * fog.sigma_s[look[item]])[:, None]
     out[item, pixel] = scattered * scale
@@ -341,17 +391,18 @@ _COMPILED_MARCH = None
 
 def compiled_march():
     """``march_fog`` through torch.compile, with dynamic ray counts (one graph
-    for open beams, one for gobos)."""
+    for open beams, one for gobos, and the same two with distance maps)."""
     global _COMPILED_MARCH
     if _COMPILED_MARCH is None:
         _COMPILED_MARCH = torch.compile(march_fog, dynamic=True)
     return _COMPILED_MARCH
 
 
-def compiled_march_problem(steps: int, device: torch.device | str = "cpu") -> str | None:
-    """Compile the fog march's two graphs (open beams, gobos) on a few rays.
+def compiled_march_problem(steps: int, device: torch.device | str = "cpu", shadows: bool = False) -> str | None:
+    """Compile the fog march's two graphs (open beams, gobos) on a few rays, and with
+    ``shadows`` (a venue with distance maps) their two shadowed variants.
 
-    Returns None when both run, else the reason in one line (on a CPU,
+    Returns None when all run, else the reason in one line (on a CPU,
     torch.compile needs a C++ compiler; on a GPU, Triton). The graphs stay
     compiled for the render that follows: ray counts are dynamic, ``steps``
     is not.
@@ -370,6 +421,13 @@ def compiled_march_problem(steps: int, device: torch.device | str = "cpu") -> st
         march = compiled_march()
         march(*args, torch.zeros_like(gobo), None, rand(rays) * 0.1, rand(rays) * 0.5)
         march(*args, gobo, torch.ones((2, 64, 64, 1), device=device), rand(rays) * 0.1, rand(rays) * 0.5)
+        if shadows:
+            texels = rand(2 * 8 * 16).half() * 10.0
+            shadow = dict(shadow_texels=texels, shadow_offset=(gobo * 128) % 256, shadow_rows=gobo * 8,
+                          origin_world=rand(rays, 3) - 0.5, dir_world=rand(rays, 3) - 0.5)
+            march(*args, torch.zeros_like(gobo), None, rand(rays) * 0.1, rand(rays) * 0.5, **shadow)
+            march(*args, gobo, torch.ones((2, 64, 64, 1), device=device), rand(rays) * 0.1, rand(rays) * 0.5,
+                  **shadow)
     except Exception as err:  # noqa: BLE001 - any compiler failure means: march eagerly
         text = str(err).strip().splitlines()
         return f"{type(err).__name__}: {text[0] if text else 'no reason given'}"

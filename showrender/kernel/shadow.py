@@ -39,3 +39,61 @@ def direction_texel(directions: torch.Tensor, height: int, width: int) -> tuple[
     col = (phi + math.pi) * (width / (2.0 * math.pi))
     row = (math.pi / 2 - theta) * (height / math.pi)
     return col, row
+
+
+# The fog's depth bias (metres, and a fraction of the sample's distance): a fog
+# sample where a camera ray meets a surface lies on that surface, and the 2x2
+# filter compares it with texels up to one texel away, whose depth differs by the
+# surface's slope; 1 % covers a surface seen 10 degrees off grazing from a
+# 1024-row map (3 mrad per texel). Light leaks only this far behind an occluder.
+FOG_BIAS_M = 0.02
+FOG_BIAS_REL = 0.01
+
+
+def shadow_lookup(texels: torch.Tensor, offset: torch.Tensor, rows: torch.Tensor,
+                  wx: torch.Tensor, wy: torch.Tensor, wz: torch.Tensor, dist: torch.Tensor,
+                  bias_m: float = FOG_BIAS_M, bias_rel: float = FOG_BIAS_REL) -> torch.Tensor:
+    """Fraction of a light seen from points, by percentage-closer filtering of its distance map.
+
+    The 2x2 texels around the point's direction are each compared with its distance
+    (lit where the map's distance is at least ``dist - bias_m - bias_rel * dist``)
+    and the four answers are interpolated bilinearly, longitude wrapping at the
+    map's left and right edges, latitude clamped at the poles. Written as nested
+    lerps, so where all four are lit the answer is exactly 1.0 (a map that hits
+    nothing changes nothing, bit for bit).
+
+    Args (broadcastable to one shape R, except ``texels``):
+        texels: (T,) every map of the scene, flattened row-major one after the other,
+            metres (float16 or float32; ``>= NOTHING_HIT`` or inf: nothing hit).
+        offset: R long, where the point's light's map starts in ``texels``.
+        rows: R long, that map's height H (its width is 2 H).
+        wx, wy, wz: R, point minus light position, world axes, metres.
+        dist: R, ``|(wx, wy, wz)|`` (metres, > 0).
+
+    Returns:
+        R float32 in [0, 1].
+    """
+    height = rows.to(dist.dtype)
+    width_i = 2 * rows
+    # Continuous texel coordinates (FORMATS.md): col = (phi + pi) W / (2 pi),
+    # row = (pi/2 - theta) H / pi = acos(z / |w|) H / pi; minus 0.5 to texel centres.
+    scale = height * (1.0 / math.pi)
+    x = torch.atan2(wy, wx) * scale + (height - 0.5)
+    y = torch.acos((wz / dist).clamp(-1.0, 1.0)) * scale - 0.5
+    x0, y0 = torch.floor(x), torch.floor(y)
+    fx, fy = x - x0, y - y0
+    c0 = torch.remainder(x0.long(), width_i)
+    c1 = torch.remainder(c0 + 1, width_i)
+    last = rows - 1
+    r0 = torch.minimum(y0.long().clamp(min=0), last)
+    r1 = torch.minimum((y0.long() + 1).clamp(min=0), last)
+    base0 = offset + r0 * width_i
+    base1 = offset + r1 * width_i
+    limit = dist * (1.0 - bias_rel) - bias_m
+    s00 = (texels[base0 + c0] >= limit).to(dist.dtype)
+    s01 = (texels[base0 + c1] >= limit).to(dist.dtype)
+    s10 = (texels[base1 + c0] >= limit).to(dist.dtype)
+    s11 = (texels[base1 + c1] >= limit).to(dist.dtype)
+    top = s00 + (s01 - s00) * fx
+    bottom = s10 + (s11 - s10) * fx
+    return top + (bottom - top) * fy

@@ -302,7 +302,8 @@ class Renderer:
             return None
         from showrender.kernel.relight import compiled_march_problem
 
-        problem = compiled_march_problem(self.steps, self.device)
+        shadows = any(m is not None for m in self.prep.venue.shadows)  # the shadowed graphs too
+        problem = compiled_march_problem(self.steps, self.device, shadows=shadows)
         self.compiled = problem is None
         return None if problem is None else f"torch.compile is not available ({problem}); fog is marched eagerly"
 

@@ -1,7 +1,8 @@
 """A loaded venue: the validated spec plus its passes as tensors.
 
 Passes are read once (float16 storage, float32 maths) and copied to each
-device on first use.
+device on first use; so are the fixture positions' distance maps
+(``lights[].shadow``), which shadow the fog inside beams.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from showrender.formats.exr import read_exr
 from showrender.formats.venue_json import read_venue_json
 from showrender.kernel.camera import camera_rays
 from showrender.kernel.relight import SceneTensors, make_scene, to_tiles
+from showrender.kernel.shadow import NOTHING_HIT
 from showrender.model.venue import VenueSpec
 
 GOBO_MAX_SIZE = 1024
@@ -30,12 +32,15 @@ class Venue:
     positions: (H, W, 3) float32 world XYZ (0 where the ray escaped).
     hit: (H, W) bool.
     passes: (L, H, W, 3) float16 linear radiance, in ``spec.lights`` order.
+    shadows: per light, its lat-long distance map (Hs, 2 Hs) float16 metres
+        (+inf: nothing hit), or None where the light has none; the same order.
     """
 
     spec: VenueSpec
     positions: torch.Tensor
     hit: torch.Tensor
     passes: torch.Tensor
+    shadows: list[torch.Tensor | None] = field(default_factory=list)
     gobo_images: dict[str, torch.Tensor] = field(default_factory=dict)
     # name prefix -> loader(name) for gobos made on demand (projector movie frames)
     gobo_sources: dict = field(default_factory=dict, repr=False)
@@ -101,7 +106,8 @@ class Venue:
         index = torch.arange(len(self.spec.lights)) if light_index is None else torch.tensor(light_index, dtype=torch.long)
         index = index.to(device)
         return replace(base, jitter=jitter, light_index=index,
-                       light_pos=base.light_pos[index], pass_intensity=base.pass_intensity[index])
+                       light_pos=base.light_pos[index], pass_intensity=base.pass_intensity[index],
+                       shadow_offset=base.shadow_offset[index], shadow_rows=base.shadow_rows[index])
 
     def gobo_stack(self, names: list[str], device: torch.device) -> torch.Tensor:
         """(G, S, S, 3) on ``device``: index 0 open white, then ``names`` in order."""
@@ -130,6 +136,7 @@ class Venue:
                 torch.tensor([light.position for light in self.spec.lights], dtype=torch.float32, device=device),
                 torch.tensor([light.pass_intensity for light in self.spec.lights], dtype=torch.float32, device=device),
                 cam_pos.to(device), view.to(device), t_max.to(device),
+                shadow_maps=self.shadows or None,
             )
         return self._device_cache[device]
 
@@ -170,12 +177,52 @@ def load_venue(path: str | Path) -> Venue:
         if (rgb < 0).any():
             raise FormatError(venue_file, field_name, f"{light.pass_path.name} has negative radiance")
         passes[i] = rgb
+    shadows = [None if light.shadow_path is None else _load_shadow(venue_file, f"lights[{i}].shadow", light.shadow_path)
+               for i, light in enumerate(spec.lights)]
     return Venue(
         spec=spec,
         positions=torch.from_numpy(xyz),
         hit=torch.from_numpy(hit),
         passes=torch.from_numpy(passes),
+        shadows=shadows,
     )
+
+
+def _load_shadow(venue_file: Path, field_name: str, path: Path) -> torch.Tensor:
+    """A light's lat-long distance map (FORMATS.md ``lights[].shadow``), validated: (H, 2H) float16 metres.
+
+    float16 halves the memory (a 2048x1024 map is 4 MB, not 8) and its 0.05 % step is far
+    below the lookup's 1 % bias; distances beyond its 65504 m, like the spec's 1e30
+    "nothing hit", become +inf.
+    """
+    if not path.is_file():
+        raise FormatError(venue_file, field_name, f"missing distance map file {path.name}")
+    try:
+        img, names = read_exr(path)
+    except FormatError as err:
+        raise FormatError(venue_file, field_name, f"{path.name}: {err.detail}") from None
+    if img.shape[2] != 1 or names != ["Z"]:
+        raise FormatError(venue_file, field_name,
+                          f"{path.name} has channels {','.join(names)}; "
+                          "expected one channel named Z (distance in metres)")
+    height, width = img.shape[:2]
+    if width != 2 * height:
+        raise FormatError(venue_file, field_name,
+                          f"{path.name} is {width}x{height}; expected width = 2 x height (lat-long layout)")
+    depth = img[:, :, 0]
+    bad = np.isnan(depth)
+    if bad.any():
+        y, x = np.argwhere(bad)[0]
+        raise FormatError(venue_file, field_name,
+                          f"{path.name} has {int(bad.sum())} NaN distances (first at x={x}, y={y})")
+    bad = depth < 0
+    if bad.any():
+        y, x = np.argwhere(bad)[0]
+        raise FormatError(venue_file, field_name, f"{path.name} has {int(bad.sum())} negative distances "
+                          f"(first {float(depth[y, x]):g} m at x={x}, y={y}); expected metres >= 0")
+    depth = np.where(depth >= NOTHING_HIT, np.inf, depth)
+    with np.errstate(over="ignore"):
+        return torch.from_numpy(depth.astype(np.float16))
 
 
 def _check_size(venue_file: Path, field_name: str, path: Path, img: np.ndarray, width: int, height: int) -> None:

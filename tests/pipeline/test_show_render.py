@@ -187,7 +187,8 @@ def test_fog_march_compiled_on_request_or_eager_with_a_warning(tmp_path, monkeyp
         ref, _ = read_exr(eager.out / name)
         np.testing.assert_allclose(read_exr(compiled.out / name)[0], ref, rtol=2e-3, atol=1e-5 * ref.max())
 
-    monkeypatch.setattr(relight, "compiled_march_problem", lambda steps, device: "InvalidCxxCompiler: no g++")
+    monkeypatch.setattr(relight, "compiled_march_problem",
+                        lambda steps, device, shadows=False: "InvalidCxxCompiler: no g++")
     said = []
     s = render_show(read_show(show), RenderOptions(out=tmp_path / "fallback", progress=False, video=False,
                                                    compile=True), echo=said.append)
