@@ -24,7 +24,7 @@ def info(venue):
     from showrender.pipeline.venue_check import venue_info
 
     data = venue_info(venue)
-    spec, notes, sizes = data["spec"], data["notes"], data["sizes"]
+    spec, notes, sizes, shadows = data["spec"], data["notes"], data["sizes"], data["shadows"]
     cam = spec.camera
     click.echo(f"venue {spec.name!r} ({spec.path})")
     click.echo(f"camera: position {list(cam.position)}, look_at {list(cam.look_at)}, up {list(cam.up)}, "
@@ -33,12 +33,15 @@ def info(venue):
     click.echo(f"fixtures: {len(spec.lights)}")
     for light in spec.lights:
         note = f"  {notes[light.id]}" if notes.get(light.id) else ""
+        shadow = f", distance map {shadows[light.id]}" if shadows.get(light.id) else ", no distance map"
         click.echo(f"  {light.id:<6} at {[round(c, 3) for c in light.position]!s:<24} "
-                   f"pass {light.pass_intensity:g} cd{note}")
+                   f"pass {light.pass_intensity:g} cd{shadow}{note}")
     click.echo(f"marks: {len(spec.marks)}")
     for mark in spec.marks:
         click.echo(f"  {mark.name:<6} at {[round(c, 3) for c in mark.position]!s:<24} "
                    f"radius {mark.radius:g} m, face {mark.height:g} m")
+    mapped = sum(1 for size in shadows.values() if size)
+    click.echo(f"distance maps (fog shadows in beams): {mapped} of {len(spec.lights)} fixtures")
     click.echo(f"gobos: {', '.join(sorted(spec.gobos)) or 'none'}")
     click.echo("size on disk: " + ", ".join(f"{k} {_size(v)}" for k, v in sizes.items()))
 

@@ -169,7 +169,9 @@ def scale_venue(venue: Venue, scale: float) -> Venue:
     if cam.fov_axis == "y" and h * k != cam.height:
         fov = math.degrees(2 * math.atan(tan_y * h * k / cam.height))
     spec = replace(venue.spec, camera=replace(cam, width=w, height=h, fov_deg=fov))
-    return Venue(spec=spec, positions=positions, hit=hit, passes=passes, gobo_images=venue.gobo_images)
+    # distance maps are per fixture position, not per pixel: a draft keeps them as they are
+    return Venue(spec=spec, positions=positions, hit=hit, passes=passes, shadows=venue.shadows,
+                 gobo_images=venue.gobo_images)
 
 
 def prepare(show: Show, opts: RenderOptions) -> Prepared:

@@ -177,7 +177,8 @@ def load_venue(path: str | Path) -> Venue:
         if (rgb < 0).any():
             raise FormatError(venue_file, field_name, f"{light.pass_path.name} has negative radiance")
         passes[i] = rgb
-    shadows = [None if light.shadow_path is None else _load_shadow(venue_file, f"lights[{i}].shadow", light.shadow_path)
+    shadows = [None if light.shadow_path is None else
+               load_shadow_map(venue_file, f"lights[{i}].shadow", light.shadow_path)
                for i, light in enumerate(spec.lights)]
     return Venue(
         spec=spec,
@@ -188,7 +189,7 @@ def load_venue(path: str | Path) -> Venue:
     )
 
 
-def _load_shadow(venue_file: Path, field_name: str, path: Path) -> torch.Tensor:
+def load_shadow_map(venue_file: Path, field_name: str, path: Path) -> torch.Tensor:
     """A light's lat-long distance map (FORMATS.md ``lights[].shadow``), validated: (H, 2H) float16 metres.
 
     float16 halves the memory (a 2048x1024 map is 4 MB, not 8) and its 0.05 % step is far

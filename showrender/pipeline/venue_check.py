@@ -123,6 +123,8 @@ def check_venue(path: str | Path) -> CheckReport:
             report.add("problem", where, f"{light.pass_path.name} is all black: the light at {list(light.position)} "
                                          "reaches nothing the camera sees (inside geometry? behind a wall?)")
 
+    _check_shadow_maps(report, spec, Path(vj))
+
     for name, gobo in spec.gobos.items():
         if not gobo.is_file():
             report.add("problem", f"gobos.{name}", f"image {gobo.name} is missing")
@@ -145,6 +147,34 @@ def check_venue(path: str | Path) -> CheckReport:
     return report
 
 
+def _check_shadow_maps(report: CheckReport, spec: VenueSpec, venue_file: Path) -> None:
+    """Each light's distance map, by load_venue's own validation; which lights have one."""
+    from showrender.pipeline.venue import load_shadow_map
+
+    mapped = []
+    for i, light in enumerate(spec.lights):
+        if light.shadow_path is None:
+            continue
+        try:
+            depth = load_shadow_map(venue_file, f"lights[{i}].shadow", light.shadow_path)
+        except ShowrenderError as err:
+            report.add("problem", f"lights[{i}].shadow ({light.id})", getattr(err, "detail", str(err)))
+            continue
+        mapped.append(f"{light.id} {depth.shape[1]}x{depth.shape[0]}")
+    without = [light.id for light in spec.lights if light.shadow_path is None]
+    report.checked.append(shadow_summary(mapped, without))
+
+
+def shadow_summary(mapped: list[str], without: list[str]) -> str:
+    """One line: which lights have a distance map (fog shadowed inside their beams) and which do not."""
+    line = f"distance maps (fog shadows in beams): {len(mapped)} of {len(mapped) + len(without)} lights"
+    if mapped:
+        line += f": {', '.join(mapped)}"
+    if without and mapped:
+        line += f"; unshadowed fog: {', '.join(without)}"
+    return line
+
+
 def _read(report: CheckReport, where: str, path: Path) -> np.ndarray | None:
     try:
         img, _ = read_exr(path)
@@ -163,7 +193,8 @@ def _size_ok(report: CheckReport, where: str, path: Path, img: np.ndarray, cam: 
 
 
 def venue_info(path: str | Path) -> dict:
-    """What ``venue info`` prints: the spec, each light's notes and the bytes on disk by kind."""
+    """What ``venue info`` prints: the spec, each light's notes, the bytes on disk by kind and each
+    light's distance map (``shadows``: id -> "WxH", "missing" or None; the header alone is read)."""
     spec: VenueSpec = read_venue_json(path)
     notes = {light.id: light.notes for light in spec.lights}
 
@@ -173,7 +204,23 @@ def venue_info(path: str | Path) -> dict:
     sizes = {
         "position pass": size(spec.position_pass),
         "light passes": sum(size(light.pass_path) for light in spec.lights),
+        "distance maps": sum(size(light.shadow_path) for light in spec.lights if light.shadow_path is not None),
         "gobos": sum(size(g) for g in spec.gobos.values()),
     }
     sizes["folder"] = sum(p.stat().st_size for p in spec.path.rglob("*") if p.is_file())
-    return {"spec": spec, "notes": notes, "sizes": sizes}
+    return {"spec": spec, "notes": notes, "sizes": sizes,
+            "shadows": {light.id: _map_size(light.shadow_path) for light in spec.lights}}
+
+
+def _map_size(path: Path | None) -> str | None:
+    if path is None:
+        return None
+    from showrender.formats.exr import open_image
+
+    try:
+        inp = open_image(path)
+    except ShowrenderError:
+        return "missing" if not path.is_file() else "unreadable"
+    spec = inp.spec()
+    inp.close()
+    return f"{spec.width}x{spec.height}"
