@@ -38,6 +38,8 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
 @click.option("--scale", type=params.SCALE, default=1.0, show_default=True, help="Draft resolution: 1/k (0.5, 0.25).")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:N or auto.")
 @click.option("--fog-steps", type=params.FOG_STEPS, default=None, help="Override the show's render.fog_steps.")
+@click.option("--fog-scale", type=params.FOG_SCALE, default=None,
+              help="March the fog at this fraction of the size, upsampled by depth  [default: the show's render.fog_scale]")
 @click.option("--codec", type=click.Choice(["h264", "hevc10", "prores"]), help="Override the show's video codec.")
 @click.option("--caption/--no-caption", default=None, help="Burn cue and timecode into the movie (or not).")
 @click.option("--captions", type=click.Choice(["movie", "previews", "both", "none"]), default=None,
@@ -52,7 +54,7 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @click.option("--progress-every", type=click.FloatRange(min=0), default=30.0, show_default=True,
               help="Seconds between plain progress lines when stderr is not a terminal (a log, a pipe).")
-def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, codec, caption, captions, exr_compression,
+def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_scale, codec, caption, captions, exr_compression,
         compile_march, motion_samples, no_video, allow_outside, no_progress, progress_every):
     """Render SHOW (a show YAML): one still per hold, every transition frame.
 
@@ -69,7 +71,7 @@ def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, code
         out=out, device=device, resume=resume, cues=_cue_range(cue_range),
         start_s=None if start is None else parse_time(start, loaded.fps),
         end_s=None if end is None else parse_time(end, loaded.fps),
-        scale=scale, fog_steps=fog_steps, video=not no_video, codec=codec, caption=caption, captions=captions,
+        scale=scale, fog_steps=fog_steps, fog_scale=None if fog_scale is None else float(fog_scale), video=not no_video, codec=codec, caption=caption, captions=captions,
         exr_compression=exr_compression, progress=not no_progress, progress_every=progress_every, compile=compile_march,
         motion_samples=motion_samples,
     )

@@ -19,13 +19,15 @@ from showrender.cli import params
 @click.option("--png", type=click.Path(path_type=Path), help="Also write a display preview (exposure, tone map, sRGB).")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:N or auto.")
 @click.option("--fog-steps", type=params.FOG_STEPS, default=None, help="Ray-march steps inside each beam  [default: 8]")
+@click.option("--fog-scale", type=params.FOG_SCALE, default="1", show_default=True,
+              help="March the fog at this fraction of the size, upsampled by depth (a faster preview).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the fog march jitter.")
 @click.option("--exposure-ev", default="auto", show_default=True,
               help="Stops of exposure for the PNG, or 'auto' (log-average to mid-grey).")
 @click.option("--float", "full_float", is_flag=True, help="Write 32-bit float EXR instead of half.")
 @click.option("--compression", default="zip", show_default=True,
               type=click.Choice(["zip", "zips", "piz", "dwaa", "dwab", "none"]), help="EXR compression.")
-def cli(venue, look, out, png, device, fog_steps, seed, exposure_ev, full_float, compression):
+def cli(venue, look, out, png, device, fog_steps, fog_scale, seed, exposure_ev, full_float, compression):
     """Render LOOK (a look JSON file) in VENUE (a venue folder) to an EXR.
 
     \b
@@ -53,7 +55,7 @@ def cli(venue, look, out, png, device, fog_steps, seed, exposure_ev, full_float,
     started = time.perf_counter()
     loaded = load_venue(venue)
     the_look = read_look_json(look)
-    image = render_look(loaded, the_look, device=device, fog_steps=fog_steps, seed=seed)
+    image = render_look(loaded, the_look, device=device, fog_steps=fog_steps, seed=seed, fog_scale=float(fog_scale))
     steps = DEFAULT_FOG_STEPS if fog_steps is None else fog_steps
     header = {
         "showrender:version": __version__,
@@ -61,6 +63,7 @@ def cli(venue, look, out, png, device, fog_steps, seed, exposure_ev, full_float,
         "showrender:look": the_look.name,
         "showrender:look_json": json.dumps(look_to_dict(the_look), separators=(",", ":")),
         "showrender:fog_steps": steps,
+        "showrender:fog_scale": float(fog_scale),
         "showrender:seed": seed,
         "showrender:device": device,
     }

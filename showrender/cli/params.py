@@ -26,6 +26,8 @@ class FiniteRange(click.FloatRange):
 SCALE = FiniteRange(0.0, 1.0, min_open=True)
 # ray-march steps inside each beam, as the show file's render.fog_steps allows
 FOG_STEPS = click.IntRange(0, 256)
+# the fraction of the width and height the fog is marched at (model.show.FOG_SCALES: 1, 0.5, 0.25)
+FOG_SCALE = click.Choice(["1", "0.5", "0.25"])
 # rates and times that divide or count frames: > 0 and finite
 POSITIVE = FiniteRange(0.0, min_open=True)
 NON_NEGATIVE = FiniteRange(0.0)

@@ -32,7 +32,7 @@ from showrender.formats.yaml_fields import load_yaml, located
 from showrender.model.look import Fog
 from showrender.model.venue import mark_aim_name
 from showrender.model.show import (
-    Cue, Effect, FixtureLevels, MediaSpec, RenderSettings, Section, Show, VideoSettings,
+    DEFAULT_FOG_SCALE, FOG_SCALES, Cue, Effect, FixtureLevels, MediaSpec, RenderSettings, Section, Show, VideoSettings,
 )
 
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -116,6 +116,14 @@ class RenderDoc(_Model):
     motion_samples: Annotated[int, Field(ge=1, le=64)] = 1
     # where the cue and timecode are burnt in; video.caption: true is the older spelling of "movie"
     caption: Literal["movie", "previews", "both", "none"] | None = None
+    fog_scale: float = DEFAULT_FOG_SCALE
+
+    @field_validator("fog_scale")
+    @classmethod
+    def _fog_scale(cls, v: float) -> float:
+        if float(v) not in FOG_SCALES:
+            raise ValueError(f"expected one of {', '.join(f'{s:g}' for s in FOG_SCALES)}")
+        return float(v)
 
 
 class ShowDoc(_Model):
@@ -261,7 +269,7 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
         exr_compression=r.exr_compression, png=r.png,
         video=VideoSettings(r.video.codec, r.video.crf, r.video.caption),
         chunk_frames=r.chunk_frames, cache_dtype=r.cache_dtype, motion_samples=r.motion_samples,
-        caption=caption,
+        caption=caption, fog_scale=r.fog_scale,
     )
     checks = Section(data.get("checks"), {k: v for k, v in lines.items() if k == "checks" or k.startswith("checks.")})
     return Show(

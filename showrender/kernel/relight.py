@@ -17,12 +17,13 @@ chunks keep temporaries near the cache; the CPU is memory bound.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import torch
 
 from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
 from showrender.kernel.fog import cone_interval, march_fog
+from showrender.kernel.upsample import UpsampleGuide, bilateral_guide, subsample, upsample
 
 TILE = 16  # pixels along a tile's edge
 _FOG_SPHERES = 16  # spheres covering one tile's camera rays, for culling
@@ -58,6 +59,11 @@ class SceneTensors:
     shadow_offset, shadow_rows: (L,) long, where light l's map starts in
         ``shadow_texels`` and its height H (width 2 H); rows 0 = no map, the
         fog of that light is unshadowed and fetches nothing.
+    coarse: None, or the fog's samples (``kernel/upsample.py``): a scene of
+        every ``guide.step``-th pixel whose per-pixel fields (``PIXEL_FIELDS``)
+        the fog is marched on; its per-light fields are unused (this scene's
+        are). guide: how the samples' fog is upsampled back.
+    view_planes: (5, 4) the view's frustum for ``beams_in_view`` (None: untested).
     """
 
     positions: torch.Tensor
@@ -80,6 +86,14 @@ class SceneTensors:
     shadow_texels: torch.Tensor | None = None
     shadow_offset: torch.Tensor | None = field(default=None)
     shadow_rows: torch.Tensor | None = field(default=None)
+    coarse: SceneTensors | None = None
+    guide: UpsampleGuide | None = None
+    view_planes: torch.Tensor | None = None
+
+
+# What a scene of the fog's samples replaces: everything per pixel or per tile.
+PIXEL_FIELDS = ("positions", "hit", "view_dirs", "t_max", "jitter", "tile_center", "tile_radius",
+                "tile_axis", "tile_spread", "height", "width", "view_planes")
 
 
 @dataclass
@@ -185,7 +199,7 @@ def make_scene(
         gobos=gobos if gobos is not None else torch.ones((1, 1, 1, 1), device=device),
         jitter=to_tiles(jitter.float(), height, width),
         tile_center=center, tile_radius=radius, tile_axis=axis, tile_spread=spread,
-        height=height, width=width,
+        height=height, width=width, view_planes=view_planes(view_dirs.float(), t_max.float()),
         shadow_texels=texels, shadow_offset=offset, shadow_rows=rows,
     )
 
@@ -208,6 +222,37 @@ def _flat_shadow_maps(maps, lights, device):
         parts.append(m.reshape(-1))
         start += m.numel()
     return torch.cat(parts).to(device), offset, rows
+
+
+def with_fog_samples(scene: SceneTensors, step: int) -> SceneTensors:
+    """``scene`` with the fog marched on every ``step``-th pixel and upsampled (1: every pixel).
+
+    The samples are real pixels of ``scene`` (their rays, lengths and
+    jitter), so the fog at a sample is exactly the full-resolution fog there.
+    """
+    if step <= 1:
+        return replace(scene, coarse=None, guide=None)
+    height, width = scene.height, scene.width
+
+    def image(tiles):  # (Nt, S) or (Nt, S, C) tile order to the (h, w, C) samples
+        flat = tiles if tiles.ndim == 3 else tiles[..., None]
+        return subsample(from_tiles(flat, height, width), step)
+
+    view, jitter = image(scene.view_dirs), image(scene.jitter)
+    coarse = make_scene(
+        image(scene.positions), image(scene.hit)[..., 0],
+        scene.passes.new_zeros((0, *view.shape)), scene.light_pos, scene.pass_intensity,
+        scene.camera_pos, view, image(scene.t_max)[..., 0], None, jitter,
+    )
+    guide = bilateral_guide(from_tiles(scene.t_max[..., None], height, width)[..., 0], step)
+    return replace(scene, coarse=coarse, guide=guide)
+
+
+def _fog_scene(scene: SceneTensors) -> SceneTensors:
+    """The scene the fog is marched on: ``scene`` itself, or its samples with its lights."""
+    if scene.coarse is None:
+        return scene
+    return replace(scene, coarse=None, guide=None, **{f: getattr(scene.coarse, f) for f in PIXEL_FIELDS})
 
 
 def _cone_hits_spheres(apex, axis, half, center, radius):
@@ -234,24 +279,81 @@ def surface_items(scene: SceneTensors, beams: BeamParams) -> torch.Tensor:
     return (hits & on[..., None]).nonzero()
 
 
+def _ray_spheres(origin, axis, spread, length):
+    """Spheres covering the ray segments from ``origin`` within the cone of tangent
+    ``spread`` about ``axis``, up to ``length``: centres (..., M, 3) and radii (..., M)."""
+    step = length / _FOG_SPHERES
+    s = (torch.arange(_FOG_SPHERES, device=length.device) + 0.5) * step[..., None]  # (..., M)
+    centers = origin + s[..., None] * axis[..., None, :]
+    radii = ((0.5 * step[..., None]) ** 2 + ((s + 0.5 * step[..., None]) * spread[..., None]) ** 2).sqrt()
+    return centers, radii * 1.0001 + 1e-6
+
+
+def view_planes(view_dirs: torch.Tensor, t_max: torch.Tensor) -> torch.Tensor:
+    """(5, 4) the camera's view as half-spaces through the camera: outward unit normal n
+    and margin m, so that every point x on a camera ray has ``n . (x - camera) <= m``.
+
+    The four sides pass through the rays of the image's corner pixels (exact for
+    a pinhole: a row's or column's rays lie in one plane), the fifth is the
+    plane behind the camera; m is the largest overhang of any ray (0 for a
+    pinhole, some millimetres where a position pass's rays wander).
+
+    Args:
+        view_dirs: (H, W, 3) unit rays, image order; t_max: (H, W) their lengths.
+    """
+    tl, tr, bl, br = view_dirs[0, 0], view_dirs[0, -1], view_dirs[-1, 0], view_dirs[-1, -1]
+    forward = view_dirs.reshape(-1, 3).sum(0)
+    forward = forward / forward.norm().clamp_min(1e-12)
+    normals = []
+    for a, b in ((tl, tr), (br, bl), (bl, tl), (tr, br)):
+        n = torch.linalg.cross(a.double(), b.double()).float()
+        n = n / n.norm().clamp_min(1e-12)
+        normals.append(torch.where((n @ forward) > 0, -n, n))  # outward: away from the view's middle
+    normals.append(-forward)
+    normals = torch.stack(normals)  # (5, 3)
+    reach = ((view_dirs.reshape(-1, 3) @ normals.T) * t_max.reshape(-1, 1)).amax(0).clamp_min(0.0)
+    return torch.cat([normals, reach[:, None] * 1.001 + 1e-6], dim=1)
+
+
+def beams_in_view(scene: SceneTensors, beams: BeamParams) -> torch.Tensor:
+    """(N, L) bool: False where the beam's cone lies wholly outside one of the view's
+    half-spaces (``scene.view_planes``), so it crosses no camera ray.
+
+    A cone with apex p, axis a and half-angle h lies outside the half-space
+    ``n . (x - camera) > m`` when its apex does and every direction in it
+    points outward: the least ``n . d`` over the cone is
+    ``cos(angle(a, n) + h)``. Five tests per beam, before any per-tile test.
+    """
+    if scene.view_planes is None:
+        return torch.ones(beams.half_angle.shape, dtype=torch.bool, device=beams.half_angle.device)
+    normal, margin = scene.view_planes[:, :3], scene.view_planes[:, 3]
+    apex_out = ((scene.light_pos - scene.camera_pos) @ normal.T) > margin  # (L, 5)
+    angle = torch.acos((beams.frame[:, :, 2] @ normal.T).clamp(-1.0, 1.0))  # (N, L, 5)
+    least = torch.cos((angle + beams.half_angle[..., None] + _ANGLE_SLACK).clamp_max(torch.pi))
+    return ~((least >= 0) & apex_out[None]).any(dim=-1)
+
+
 def fog_items(scene: SceneTensors, beams: BeamParams) -> torch.Tensor:
     """(A, 3) long (look, light, tile) whose camera rays may cross the beam.
 
     A tile's ray segments lie inside the cone from the camera about the
     tile's mean ray with the tile's spread, up to the longest ray; that cone
-    is covered by a chain of spheres, each tested against the beam.
+    is covered by a chain of spheres, each tested against the beam. Beams
+    outside the whole view (``beams_in_view``) skip the per-tile tests.
     """
-    on = beams.rgb.amax(dim=-1) > 0
-    length = scene.t_max.amax(dim=1)  # (Nt,)
-    step = length / _FOG_SPHERES
-    s = (torch.arange(_FOG_SPHERES, device=length.device) + 0.5) * step[:, None]  # (Nt, M)
-    centers = scene.camera_pos + s[..., None] * scene.tile_axis[:, None]  # (Nt, M, 3)
-    radii = ((0.5 * step[:, None]) ** 2 + ((s + 0.5 * step[:, None]) * scene.tile_spread[:, None]) ** 2).sqrt()
-    radii = radii * 1.0001 + 1e-6
-    apex = scene.light_pos[None, :, None, None, :]
-    axis = beams.frame[:, :, 2, None, None, :]
-    hits = _cone_hits_spheres(apex, axis, beams.half_angle[..., None, None], centers, radii).any(dim=-1)
-    return (hits & on[..., None]).nonzero()
+    wanted = (beams.rgb.amax(dim=-1) > 0) & beams_in_view(scene, beams)  # (N, L)
+    lights = wanted.any(dim=0).nonzero()[:, 0]  # the lights some look needs tested
+    if lights.numel() == 0:
+        return wanted.new_zeros((0, 3), dtype=torch.long)
+    centers, radii = _ray_spheres(scene.camera_pos, scene.tile_axis, scene.tile_spread,
+                                  scene.t_max.amax(dim=1))  # (Nt, M, 3), (Nt, M)
+    # Distances and angles from each light are shared by all its looks: apex per light.
+    apex = scene.light_pos[lights][None, :, None, None, :]  # (1, L', 1, 1, 3)
+    axis = beams.frame[:, lights, 2, None, None, :]  # (N, L', 1, 1, 3)
+    half = beams.half_angle[:, lights, None, None]
+    hits = _cone_hits_spheres(apex, axis, half, centers, radii).any(dim=-1)  # (N, L', Nt)
+    look, light, tile = (hits & wanted[:, lights, None]).nonzero().unbind(1)
+    return torch.stack([look, lights[light], tile], dim=1)
 
 
 def relight(
@@ -289,16 +391,30 @@ def relight(
             look, light, tile = items[start : start + chunk].unbind(1)
             value = _shade_surface(scene, flat, look, light, tile, lights, sigma_t)
             out.index_add_(0, look * tiles + tile, value)
-    if marching:
-        march = compiled_march() if compiled else march_fog
-        for by_gobo in _by_gobo(fog_items(scene, beams), beams):
-            for items, shadowed in _by_shadow(by_gobo, scene):
-                chunk = max(1, _FOG_CHUNK // (size * steps))
-                for start in range(0, items.shape[0], chunk):
-                    look, light, tile = items[start : start + chunk].unbind(1)
-                    value = _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march, shadowed)
-                    out.index_add_(0, look * tiles + tile, value)
-    return from_tiles(out.reshape(n, tiles, size, 3), scene.height, scene.width)
+    if not marching:
+        return from_tiles(out.reshape(n, tiles, size, 3), scene.height, scene.width)
+    fog_scene = _fog_scene(scene)
+    fog_out = out if fog_scene is scene else torch.zeros_like(out[: n * fog_scene.hit.shape[0]])
+    _add_fog(fog_scene, beams, flat, fog, steps, compiled, fog_out)
+    image = from_tiles(out.reshape(n, tiles, size, 3), scene.height, scene.width)
+    if fog_scene is not scene:
+        samples = from_tiles(fog_out.reshape(n, -1, size, 3), fog_scene.height, fog_scene.width)
+        image = image + upsample(samples, scene.guide)
+    return image
+
+
+def _add_fog(scene, beams, flat, fog, steps, compiled, out):
+    """Add the fog of every (look, light) to ``out`` (N * Nt, S, 3), tile order of ``scene``."""
+    lights = beams.rgb.shape[1]
+    tiles, size = scene.hit.shape
+    march = compiled_march() if compiled else march_fog
+    for by_gobo in _by_gobo(fog_items(scene, beams), beams):
+        for items, shadowed in _by_shadow(by_gobo, scene):
+            chunk = max(1, _FOG_CHUNK // (size * steps))
+            for start in range(0, items.shape[0], chunk):
+                look, light, tile = items[start : start + chunk].unbind(1)
+                value = _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march, shadowed)
+                out.index_add_(0, look * tiles + tile, value)
 
 
 def _flat_beams(beams: BeamParams) -> dict[str, torch.Tensor]:

@@ -119,6 +119,13 @@ class VideoSettings:
     caption: bool = False
 
 
+# render.fog_scale: the fraction of the width and height the fog is marched at (kernel/upsample.py)
+FOG_SCALES = (1.0, 0.5, 0.25)
+# Measured (docs/rendering.md): at 0.5 the Mitsuba fog case keeps 53 dB at 8 steps (52.7 at 1)
+# for a quarter of the marched rays.
+DEFAULT_FOG_SCALE = 0.5
+
+
 @dataclass(frozen=True)
 class RenderSettings:
     """How a show is rendered. ``min_hold_s``: a recorded state stable this long is a
@@ -126,7 +133,9 @@ class RenderSettings:
     ``chunk_frames``: the most frames of one transition rendered as one independent chunk;
     ``motion_samples``: sub-frame samples averaged over each moving frame's exposure
     (motion blur of moves, spins and strobes; 1: none); ``caption``: where the cue and
-    timecode are burnt in: ``movie``, ``previews`` (the PNGs), ``both`` or ``none``."""
+    timecode are burnt in: ``movie``, ``previews`` (the PNGs), ``both`` or ``none``;
+    ``fog_scale``: the fog term is marched at this fraction of the width and height
+    (one of ``FOG_SCALES``) and upsampled guided by the depth."""
 
     fog_steps: int = 8
     seed: int = 0
@@ -139,6 +148,7 @@ class RenderSettings:
     cache_dtype: str = "auto"    # auto | float16 | float32
     motion_samples: int = 1
     caption: str = "none"        # movie | previews | both | none
+    fog_scale: float = DEFAULT_FOG_SCALE
 
 
 @dataclass(frozen=True)

@@ -77,12 +77,15 @@ class ContributionCache:
         dtype: storage of contributions.
         max_pending: most new contributions rendered ahead of assembling frames.
         resum_every: frames between exact recomputations of the sum.
+        compiled: march the fog through the compiled path.
+        fog_step: pixels between the fog's samples (1 / ``render.fog_scale``).
     """
 
     def __init__(self, venue: Venue, device: torch.device, steps: int = 8, seed: int = 0,
                  fog: Fog | None = None, dtype: torch.dtype = torch.float32,
-                 max_pending: int = 16, resum_every: int = 64, compiled: bool = False):
+                 max_pending: int = 16, resum_every: int = 64, compiled: bool = False, fog_step: int = 1):
         self.venue = venue
+        self.fog_step = fog_step
         self.device = device
         self.steps = steps
         self.compiled = compiled
@@ -166,7 +169,7 @@ class ContributionCache:
                 beams, gobo_names = beam_params(self.venue, looks, slots, self.device)
                 fog = fog_params(looks, self.device)
                 scene = self.venue.scene(self.device, self.steps if fog is not None else 0, self.seed,
-                                         [light for light, _ in slots])
+                                         [light for light, _ in slots], self.fog_step)
                 if gobo_names:
                     scene.gobos = self.venue.gobo_stack(gobo_names, self.device)
                 images = relight(scene, beams, fog, steps=self.steps, compiled=self.compiled)  # (N, H, W, 3)

@@ -43,7 +43,7 @@ from showrender.errors import ShowrenderError
 FOLDER_FILE = "render.json"
 FOLDER_FORMAT = "showrender-render-folder/1"
 # what makes one render differ from another (a draft from a full render)
-FOLDER_KEYS = ("show", "width", "height", "scale", "fog_steps", "motion_samples")
+FOLDER_KEYS = ("show", "width", "height", "scale", "fog_steps", "fog_scale", "motion_samples")
 
 
 class RenderFolderError(ShowrenderError):
@@ -126,7 +126,7 @@ def _describe(doc: dict) -> str:
     if doc.get("scale") is None:  # a render from before the folder file: only its size is known
         return f"{doc.get('width')}x{doc.get('height')} (an earlier showrender's render)"
     return (f"show {doc.get('show')!r} at {doc.get('width')}x{doc.get('height')} (scale {doc.get('scale'):g}, "
-            f"fog_steps {doc.get('fog_steps')}, motion_samples {doc.get('motion_samples')})")
+            f"fog_steps {doc.get('fog_steps')}, fog_scale {doc.get('fog_scale', 1)}, motion_samples {doc.get('motion_samples')})")
 
 
 def _legacy_size(out: Path) -> tuple[int, int] | None:

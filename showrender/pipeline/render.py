@@ -11,6 +11,7 @@ import torch
 from showrender.errors import ShowrenderError
 from showrender.kernel.relight import relight
 from showrender.model.look import Look
+from showrender.model.show import FOG_SCALES
 from showrender.pipeline.device import resolve_device
 from showrender.pipeline.looks import active_lights, as_look, beam_params, fog_params, light_slots
 from showrender.pipeline.venue import Venue
@@ -33,6 +34,7 @@ def render_looks(
     seed: int = 0,
     batch: int | None = None,
     compile: bool = False,
+    fog_scale: float = 1.0,
 ) -> np.ndarray:
     """Render N looks in batched kernel calls.
 
@@ -45,6 +47,9 @@ def render_looks(
         batch: looks per kernel call (default: all, up to 16).
         compile: fuse the fog march with torch.compile (for many frames;
             the first call in a process pays some seconds of compilation).
+        fog_scale: march the fog at this fraction of the width and height
+            (1, 0.5 or 0.25) and upsample it guided by the depth
+            (``kernel/upsample.py``).
 
     Returns:
         (N, H, W, 3) float32 linear radiance.
@@ -54,6 +59,7 @@ def render_looks(
     steps = DEFAULT_FOG_STEPS if fog_steps is None else int(fog_steps)
     if not 0 <= steps <= MAX_FOG_STEPS:
         raise ShowrenderError(f"fog steps must be in 0..{MAX_FOG_STEPS}, found {steps}")
+    fog_step = fog_step_of(fog_scale)
     dev = resolve_device(device)
     out = np.zeros((len(looks), venue.height, venue.width, 3), dtype=np.float32)
     batch = batch or min(16, max(1, len(looks)))
@@ -66,7 +72,7 @@ def render_looks(
             slots = light_slots(venue, chunk, index)  # a light with a prism: a beam per facet
             beams, gobo_names = beam_params(venue, chunk, slots, dev)
             fog = fog_params(chunk, dev)
-            scene = venue.scene(dev, steps if fog is not None else 0, seed, [light for light, _ in slots])
+            scene = venue.scene(dev, steps if fog is not None else 0, seed, [light for light, _ in slots], fog_step)
             if gobo_names:
                 scene.gobos = venue.gobo_stack(gobo_names, dev)
             images = relight(scene, beams, fog, steps=steps, compiled=compile)
@@ -80,9 +86,17 @@ def render_look(
     device: str | torch.device = "cpu",
     fog_steps: int | None = None,
     seed: int = 0,
+    fog_scale: float = 1.0,
 ) -> np.ndarray:
     """Render one look; returns (H, W, 3) float32 linear radiance."""
-    return render_looks(venue, [look], device=device, fog_steps=fog_steps, seed=seed)[0]
+    return render_looks(venue, [look], device=device, fog_steps=fog_steps, seed=seed, fog_scale=fog_scale)[0]
+
+
+def fog_step_of(fog_scale: float) -> int:
+    """Pixels between fog samples for a ``fog_scale`` of 1, 0.5 or 0.25 (``model.show.FOG_SCALES``)."""
+    if float(fog_scale) in FOG_SCALES:
+        return round(1.0 / float(fog_scale))
+    raise ShowrenderError(f"fog scale must be one of {', '.join(f'{s:g}' for s in FOG_SCALES)}, found {fog_scale:g}")
 
 
 def save_exr(path: str | Path, image: np.ndarray, full_float: bool = False, compression: str = "zip") -> Path:

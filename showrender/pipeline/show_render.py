@@ -57,6 +57,7 @@ from showrender.pipeline.display import to_display
 from showrender.pipeline.playback import (
     DmxShow, TimelineSampler, describe_segments, fixture_models, open_timeline, split_states,
 )
+from showrender.pipeline.render import fog_step_of
 from showrender.pipeline.provenance import (
     UnitHasher, check_folder, file_stamp, profile_stamp, venue_stamp, write_folder,
 )
@@ -77,6 +78,7 @@ class RenderOptions:
     end_s: float | None = None
     scale: float = 1.0
     fog_steps: int | None = None
+    fog_scale: float | None = None  # None: the show's render.fog_scale
     video: bool = True
     codec: str | None = None
     caption: bool | None = None  # the movie's caption on/off over the show's render.caption
@@ -282,6 +284,8 @@ class Renderer:
         self.show = prep.show
         self.device = resolve_device(opts.device)
         self.steps = self.show.render.fog_steps if opts.fog_steps is None else opts.fog_steps
+        self.fog_scale = self.show.render.fog_scale if opts.fog_scale is None else opts.fog_scale
+        self.fog_step = fog_step_of(self.fog_scale)
         self.dtype = resolve_dtype(self.show.render.cache_dtype, self.device)
         self.compression = opts.exr_compression or self.show.render.exr_compression
         self.png = self.show.render.png
@@ -337,6 +341,7 @@ class Renderer:
             "showrender:timecode": str(tc),
             "showrender:fps": float(fps),
             "showrender:fog_steps": self.steps,
+            "showrender:fog_scale": float(self.fog_scale),
             "showrender:fog_march": "compiled" if self.compiled else "eager",
             "showrender:motion_samples": 1 if chunk.still else self.samples,
             "showrender:seed": self.show.render.seed,
@@ -355,7 +360,8 @@ class Renderer:
     def settings(self) -> dict:
         """What a folder's render is (``provenance.FOLDER_KEYS``)."""
         return {"show": self.show.name, "width": self.prep.venue.width, "height": self.prep.venue.height,
-                "scale": float(self.opts.scale), "fog_steps": self.steps, "motion_samples": self.samples}
+                "scale": float(self.opts.scale), "fog_steps": self.steps, "fog_scale": float(self.fog_scale),
+                "motion_samples": self.samples}
 
     def fingerprints(self, units: list[list[Chunk]]) -> list[str]:
         """Each unit's fingerprint (``pipeline/provenance.py``), in one pass forward in time
@@ -444,7 +450,7 @@ class Renderer:
         jobs = [(c, i) for c in unit for i in ([c.start] if c.still else range(c.start, c.stop))]
         looks = [look for c, i in jobs for look in self.frame_looks(c, i)]
         cache = ContributionCache(prep.venue, self.device, self.steps, self.show.render.seed, self.show.fog,
-                                  self.dtype, compiled=self.compiled)
+                                  self.dtype, compiled=self.compiled, fog_step=self.fog_step)
         written = 0
         for (chunk, i), img in zip(jobs, self._frames(cache.iter_render(looks), jobs)):
             self.cache_bytes = max(self.cache_bytes, cache.bytes_held)

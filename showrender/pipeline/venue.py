@@ -18,7 +18,7 @@ from showrender.formats.display_image import read_image
 from showrender.formats.exr import read_exr
 from showrender.formats.venue_json import read_venue_json
 from showrender.kernel.camera import camera_rays
-from showrender.kernel.relight import SceneTensors, make_scene, to_tiles
+from showrender.kernel.relight import SceneTensors, make_scene, to_tiles, with_fog_samples
 from showrender.kernel.shadow import NOTHING_HIT
 from showrender.model.venue import VenueSpec
 
@@ -91,9 +91,11 @@ class Venue:
             self.gobo_images[name] = _load_gobo(path)
         return self.gobo_images[name]
 
-    def scene(self, device: torch.device, steps: int, seed: int, light_index: list[int] | None = None) -> SceneTensors:
+    def scene(self, device: torch.device, steps: int, seed: int, light_index: list[int] | None = None,
+              fog_step: int = 1) -> SceneTensors:
         """The kernel's view of the venue on ``device``, for the lights in ``light_index``
-        (default all), with a fog jitter table of ``steps`` steps fixed by ``seed``."""
+        (default all), with a fog jitter table of ``steps`` steps fixed by ``seed``, and
+        the fog marched on every ``fog_step``-th pixel (``render.fog_scale`` = 1 / fog_step)."""
         base = self._on_device(device)
         jitter = base.jitter
         if steps > 0:
@@ -105,9 +107,17 @@ class Venue:
             jitter = self._device_cache[key]
         index = torch.arange(len(self.spec.lights)) if light_index is None else torch.tensor(light_index, dtype=torch.long)
         index = index.to(device)
-        return replace(base, jitter=jitter, light_index=index,
-                       light_pos=base.light_pos[index], pass_intensity=base.pass_intensity[index],
-                       shadow_offset=base.shadow_offset[index], shadow_rows=base.shadow_rows[index])
+        scene = replace(base, jitter=jitter, light_index=index,
+                        light_pos=base.light_pos[index], pass_intensity=base.pass_intensity[index],
+                        shadow_offset=base.shadow_offset[index], shadow_rows=base.shadow_rows[index])
+        if steps > 0 and fog_step > 1:
+            # The samples and their upsampling weights depend on the pixels alone: made once.
+            key = ("fog samples", device, steps, seed, fog_step)
+            if key not in self._device_cache:
+                self._device_cache[key] = with_fog_samples(replace(base, jitter=jitter), fog_step)
+            samples = self._device_cache[key]
+            scene = replace(scene, coarse=samples.coarse, guide=samples.guide)
+        return scene
 
     def gobo_stack(self, names: list[str], device: torch.device) -> torch.Tensor:
         """(G, S, S, 3) on ``device``: index 0 open white, then ``names`` in order."""

@@ -149,3 +149,11 @@ def test_a_broken_venue_json_is_named_by_the_venue_reader(tmp_path):
     venue_json.write_text(venue_json.read_text().replace('"radius": 0.5', '"radius": -1'))
     with pytest.raises(FormatError, match=r"venue\.json: marks\[0\]\.radius: expected > 0, found -1"):
         read_show(show)
+
+
+def test_render_fog_scale_is_read_and_checked(tmp_path):
+    assert read_show(make_project(tmp_path / "a", GOOD)).render.fog_scale == 0.5  # the measured default
+    show = read_show(make_project(tmp_path / "b", GOOD, extra="render: {fog_scale: 1}\n"))
+    assert show.render.fog_scale == 1.0
+    m = error_of(tmp_path / "c", GOOD, extra="render: {fog_scale: 0.3}\n")
+    assert "line 9: render.fog_scale: value error, expected one of 1, 0.5, 0.25, found 0.3" in m, m

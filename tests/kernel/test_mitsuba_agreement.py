@@ -48,3 +48,16 @@ def test_a_wrong_gobo_orientation_would_fail(venue):
     look = json.loads((REF / case["look"]).read_text())
     look["lights"]["L1"]["gobo_rotation_deg"] = look["lights"]["L1"].get("gobo_rotation_deg", 0) + 180
     assert compare_images(showrender.render_look(venue, look), reference[..., :3]).psnr_db < 40.0
+
+
+@pytest.mark.parametrize("fog_scale", [1.0, 0.5, 0.25])
+def test_fog_at_eight_steps_and_reduced_resolution_agrees_with_mitsuba(venue, fog_scale):
+    """The show renderer's fog (8 steps, render.fog_scale) against Mitsuba: at least 45 dB,
+    energy within 3 % (measured: 52.7, 53.3, 53.0 dB; 0.9985, 0.9975, 0.9950)."""
+    case = next(c for c in CASES if c["name"] == "fog")
+    reference, _ = read_exr(REF / case["reference"])
+    look = json.loads((REF / case["look"]).read_text())
+    ours = showrender.render_look(venue, look, fog_steps=8, fog_scale=fog_scale)
+    c = compare_images(ours, reference[..., :3])
+    assert c.psnr_db >= 45.0, f"fog at scale {fog_scale}: {c}"
+    assert c.energy == pytest.approx(1.0, abs=0.03), f"fog at scale {fog_scale}: {c}"

@@ -87,3 +87,14 @@ def test_cached_prism_equals_uncached_as_it_turns_and_goes_out(venue):
     cache = ContributionCache(venue, torch.device("cpu"), steps=4, fog=looks[0].fog, max_pending=3)
     for got, want in zip(cache.render(looks), render_looks(venue, looks, fog_steps=4)):
         np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6 * float(np.abs(want).max()))
+
+
+def test_cached_fog_at_half_size_equals_uncached(venue):
+    """render.fog_scale reaches the per-fixture cache: its pixels are render_looks' at that scale."""
+    looks = sequence(6)
+    cache = ContributionCache(venue, torch.device("cpu"), steps=4, fog=looks[0].fog, fog_step=2)
+    reference = render_looks(venue, looks, fog_steps=4, fog_scale=0.5)
+    full = render_looks(venue, looks, fog_steps=4)
+    for got, want, exact in zip(cache.render(looks), reference, full):
+        assert_images_close(got, want, torch.float32)
+        assert not np.allclose(got, exact, rtol=1e-5, atol=1e-6)  # the fog was marched at half size

@@ -87,7 +87,8 @@ def renders(tmp_path_factory):
     prep = prepare(read_show(shows["mapped"]), RenderOptions(out=root / "unused", progress=False, video=False))
     t = 0.5
     look = prep.rig.look(prep.state_at(t), t)
-    out["still"] = showrender.render_look(prep.venue, look, fog_steps=8, seed=prep.show.render.seed)
+    out["still"] = showrender.render_look(prep.venue, look, fog_steps=8, seed=prep.show.render.seed,
+                                         fog_scale=prep.show.render.fog_scale)
     return out
 
 

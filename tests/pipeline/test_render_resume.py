@@ -174,8 +174,8 @@ def test_the_issue_case_on_the_demo_show(tmp_path):
     full = CliRunner().invoke(cli, args + ["--resume"])
     assert full.exit_code == 2
     assert full.output.strip().splitlines() == [
-        f"error: {out}: holds a render of show 'demo' at 240x135 (scale 0.25, fog_steps 1, motion_samples 1); "
-        "this render is show 'demo' at 960x540 (scale 1, fog_steps 1, motion_samples 1) (width, height, scale "
+        f"error: {out}: holds a render of show 'demo' at 240x135 (scale 0.25, fog_steps 1, fog_scale 0.5, motion_samples 1); "
+        "this render is show 'demo' at 960x540 (scale 1, fog_steps 1, fog_scale 0.5, motion_samples 1) (width, height, scale "
         "differ): a draft and a full render never share a folder; render into another --out (by default "
         f"renders/demo/ for a full render, renders/demo-draft/ for a draft) or remove {out}"]
     assert digests(out) == before
