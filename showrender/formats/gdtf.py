@@ -1072,9 +1072,8 @@ def read(path: str | Path, **_: Any) -> FixtureProfile:
     return profile
 
 
-def _read(path: Path) -> FixtureProfile:
-    import pygdtf
-
+def _description(path: Path) -> tuple[SafeZip, Element]:
+    """The archive and its checked description.xml root (safe zip, defusedxml, :func:`check_bounds`)."""
     archive = SafeZip(path)
     if "description.xml" not in archive.names:
         raise FormatError(path, "description.xml", "a GDTF archive needs description.xml")
@@ -1090,6 +1089,13 @@ def _read(path: Path) -> FixtureProfile:
     if root.tag != "GDTF" or root.find("FixtureType") is None:
         raise FormatError(path, "description.xml", f"expected <GDTF><FixtureType>, found <{root.tag}>")
     check_bounds(root, path)
+    return archive, root
+
+
+def _read(path: Path) -> FixtureProfile:
+    import pygdtf
+
+    archive, root = _description(path)
     modes_el = root.find("FixtureType").find("DMXModes")
     mode_elements = modes_el.findall("DMXMode") if modes_el is not None else []
     try:
@@ -1108,3 +1114,114 @@ registry("profile").register(Format(
     extensions=(".gdtf",),
     read=read,
 ))
+
+
+# -- where the light leaves the fixture (MVR import) ---------------------------
+
+
+@dataclass(frozen=True)
+class ModeGeometry:
+    """A fixture type's light origin and DMX breaks in one mode.
+
+    ``lenses``: the origin of every Beam geometry under the mode's geometry,
+    in the fixture frame (GDTF's: hanging, base up, beam along -Z at pan and
+    tilt home; metres), each through the offsets of all its parents and of
+    the geometry references on the way. ``breaks``: DMX break (1-based, as
+    GDTF counts) -> the number of DMX slots the mode uses on that break.
+    """
+
+    mode: str
+    lenses: tuple[tuple[float, float, float], ...]
+    breaks: dict[int, int]
+
+    @property
+    def beam_offset(self) -> tuple[float, float, float]:
+        """The mean lens position (fixture frame, metres); the origin for a type without a Beam."""
+        if not self.lenses:
+            return (0.0, 0.0, 0.0)
+        n = len(self.lenses)
+        return tuple(sum(p[i] for p in self.lenses) / n for i in range(3))  # type: ignore[return-value]
+
+
+def _position(g) -> list[list[float]]:
+    """A pygdtf geometry's 4x4 Position (rows; translation in the last column, metres)."""
+    m = getattr(getattr(g, "position", None), "matrix", None)
+    if not m or len(m) < 3:
+        return [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]]
+    rows = [[float(v) for v in row[:4]] for row in m[:3]]
+    return rows + [[0.0, 0.0, 0.0, 1.0]]
+
+
+def _matmul4(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
+    return [[sum(a[i][k] * b[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+
+
+def mode_geometry(path: str | Path, mode: str | None = None) -> ModeGeometry:
+    """The lens positions and per-break footprints of ``mode`` (the first mode when None) in a ``.gdtf``.
+
+    Read with the same safe archive, XML checks and pygdtf parse as
+    :func:`read`. Raises :class:`UnknownMode` naming the file's modes.
+    """
+    import pygdtf
+
+    from showrender.errors import UnknownMode
+
+    path = Path(path)
+    archive, root = _description(path)
+    ft_el = root.find("FixtureType")
+    modes_el = ft_el.find("DMXModes")
+    elements = modes_el.findall("DMXMode") if modes_el is not None else []
+    names = [str(el.get("Name") or f"Mode {i + 1}") for i, el in enumerate(elements)]
+    index = None
+    if mode is None:
+        index = 0 if elements else None
+    else:
+        for wanted in (lambda n: n == mode, lambda n: n.strip().lower() == mode.strip().lower()):
+            index = next((i for i, n in enumerate(names) if wanted(n)), None)
+            if index is not None:
+                break
+    label = f"{ft_el.get('Manufacturer') or ''} {ft_el.get('Name') or path.stem}".strip()
+    if index is None:
+        raise UnknownMode(label, mode or "", names)
+    el = elements[index]
+    try:
+        ft = pygdtf.FixtureType(dsc_file=io.BytesIO(_without_modes(root)))
+    except (ValueError, TypeError, AttributeError, KeyError, IndexError, RecursionError) as err:
+        raise FormatError(path, "description.xml", f"not a fixture type pygdtf can read ({type(err).__name__}: {err})") from None
+    reader = _Reader(ft, root, archive, str(path))
+
+    # Lenses: depth-first from the mode's geometry; a reference stands where it is and
+    # brings the children of the top-level geometry it names (its Position replaces that one's).
+    tops = {g.name: g for g in (getattr(ft, "geometries", []) or [])}
+    lenses: list[tuple[float, float, float]] = []
+    start = reader._geometry(el.get("Geometry"))
+    stack = [(start, _position(start), 1)] if start is not None else []
+    visited = 0
+    while stack:
+        g, frame, depth = stack.pop()
+        visited += 1
+        if visited > MAX_GEOMETRIES or depth > MAX_GEOMETRY_DEPTH:
+            raise FormatError(path, "Geometries", f"geometry tree (with its references) larger than the limit of "
+                                                  f"{MAX_GEOMETRIES} geometries or {MAX_GEOMETRY_DEPTH} levels")
+        kind = type(g).__name__
+        if kind == "GeometryBeam":
+            lenses.append((frame[0][3], frame[1][3], frame[2][3]))
+        children = list(getattr(g, "geometries", []) or [])
+        if kind == "GeometryReference":
+            target = tops.get(getattr(g, "geometry", None))
+            children = list(getattr(target, "geometries", []) or []) if target is not None else []
+        for child in reversed(children):
+            stack.append((child, _matmul4(frame, _position(child)), depth + 1))
+
+    # Footprints per break: the mode's channels instantiated as the profile reader does.
+    collect = el.find("DMXChannels")
+    raw = []
+    for ci, c in enumerate(collect.findall("DMXChannel") if collect is not None else []):
+        try:
+            raw.append(_parse_channel(c))
+        except ValueError as err:
+            raise FormatError(path, f"DMXMode {names[index]!r} DMXChannel {ci + 1}", str(err)) from None
+    breaks: dict[int, int] = {}
+    for inst in reader.instances(names[index], el.get("Geometry"), raw):
+        breaks[inst.dmx_break] = max([breaks.get(inst.dmx_break, 0), *inst.offsets])
+    return ModeGeometry(names[index], tuple(lenses), breaks)
