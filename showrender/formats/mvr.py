@@ -40,8 +40,9 @@ import numpy as np
 from defusedxml import ElementTree as SafeET
 from defusedxml.common import DefusedXmlException
 
-from showrender.errors import FormatError
+from showrender.errors import FormatError, NotMine
 from showrender.formats.gdtf import SafeZip
+from showrender.formats.registry import Format, registry
 
 ROOT_FILE = "GeneralSceneDescription.xml"
 #: The largest scene description read (a 2,000-fixture rig is about 4 MB).
@@ -529,3 +530,17 @@ def _read_assimp(scene: MvrScene, member: str, local: Path) -> list[tuple]:
     if not out:
         raise FormatError(scene.path, member, "the model has no triangles")
     return out
+
+
+def _read_registered(path: str | Path, **_: Any) -> MvrScene:
+    if Path(path).suffix.lower() != ".mvr":
+        raise NotMine()
+    return read_mvr(path)
+
+
+registry("rig").register(Format(
+    name="mvr",
+    description="MVR (My Virtual Rig, DIN SPEC 15801): fixtures, trusses, set, focus points (venue from-mvr)",
+    extensions=(".mvr",),
+    read=_read_registered,
+))

@@ -305,3 +305,28 @@ def test_public_sample_imports_bakes_and_renders(tmp_path, shared):
     camera = read_bake_yaml(out / "bake.yaml").camera
     col, row = _pixel(camera, 160, 90, (5.0, 5.0, 0.0))   # the par hangs at (5, 5, 5), beam down
     assert lum[row, col] > 0.05 * lum.max() > 0
+
+
+def test_each_dmx_break_with_an_address_is_patched(tmp_path, shared):
+    import zipfile
+
+    from mvr_files import rewrite_member
+
+    # the par with its white emitter moved to a second DMX break (slot 2 there), made here from the real file
+    src = shared / PAR
+    with zipfile.ZipFile(src) as z:
+        xml = z.read("description.xml").decode("utf-8")
+    xml = xml.replace('DMXBreak="1" Geometry="Beam" Highlight="None" InitialFunction="Beam_ColorAdd_W'
+                      '.ColorAdd_W.ColorAdd_W" Offset="5"',
+                      'DMXBreak="2" Geometry="Beam" Highlight="None" InitialFunction="Beam_ColorAdd_W'
+                      '.ColorAdd_W.ColorAdd_W" Offset="2"')
+    assert 'DMXBreak="2"' in xml
+    two = rewrite_member(src, tmp_path / "two.gdtf", "description.xml", xml.encode("utf-8"))
+    lights = [fixture(1, "A", "two.gdtf", "Default", address=1, breaks={1: 1025})]
+    path = write_mvr(tmp_path / "b.mvr", [_layer("L", 100, fixtures=lights)], {"two.gdtf": two.read_bytes()})
+    import_mvr(path, tmp_path / "v")
+    patch, _, _ = read_show_patch(tmp_path / "v" / "show.yaml")
+    assert [(p.id, p.profile, p.universe, p.address, p.light) for p in patch] == [
+        ("A", "gdtf/two.gdtf", 1, 1, "A"), ("A.break2", "generic/raw-2", 3, 1, None)]
+    r = CliRunner().invoke(cli, ["patch", "check", str(tmp_path / "v" / "show.yaml")])
+    assert "overlap" not in r.output, r.output

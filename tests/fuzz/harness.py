@@ -132,6 +132,7 @@ def discover(work: Path) -> list[Target]:
         "profile:gdtf": [p for p in (SHARED / "gdtf-more" / "MomentFactory-resources-test.gdtf",
                                      SHARED / "gdtf-more" / "Custom@Roxx_Cluster_B4_FC.gdtf") if p.is_file()],
         "workspace:qlc-qxw": _files(SHARED / "qlcplus-workspaces", "*.qxw", 3),
+        "rig:mvr": _files(SHARED / "mvr", "*.mvr", 2),
         "timeline:ola-show": _files(SHARED / "ola" / "examples" / "testdata", "*", 3, 30_000),
         "timeline:dmx-pcap": _files(SHARED / "captures", "*.pcapng", 1, 600_000),
         "image:png": _files(demo / "gobos", "*.png", 2),
