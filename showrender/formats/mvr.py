@@ -460,6 +460,10 @@ def read_model(scene: MvrScene, geometry: MvrGeometry) -> list[ModelMesh]:
     out = []
     for positions, faces, color in meshes:
         p = np.asarray(positions, np.float64).reshape(-1, 3)
+        if suffix == ".3ds":
+            # assimp's 3DS importer turns the file's Z up into its own Y up, (x, y, z) -> (x, z, -y)
+            # (measured on a 12 x 8 x 1 m deck box): turn it back
+            p = np.c_[p[:, 0], -p[:, 2], p[:, 1]]
         if suffix not in (".gltf", ".glb"):
             p = p * unit
         world = p @ geometry.to_world[:3, :3].T + geometry.to_world[:3, 3]

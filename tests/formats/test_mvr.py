@@ -72,17 +72,17 @@ def test_symbols_instance_their_symdefs_with_their_own_matrices(tmp_path, shared
                             geometries=pymvr.Geometries(symbol=[pymvr.Symbol(uuid=uid(11), symdef=uid(20),
                                                                              matrix=matrix(offset_mm=(0, 2000, 0)))]))
     path = write_mvr(tmp_path / "sym.mvr", [_layer("Set", 100, objects=[obj])],
-                     {"box.3ds": box_3ds((1000, 1000, 1000))}, symdefs=[outer, inner])
+                     {"box.3ds": box_3ds((1000, 2000, 3000))}, symdefs=[outer, inner])
     scene = read_mvr(path)
     geoms = scene.objects[0].geometries
     origins = sorted(tuple(np.round(g.to_world[:3, 3], 9)) for g in geoms)
     # A's box at (1, 2, 0.5); B's at (1, 2, 0) + rot_z(90) (0.3, 0, 0) = (1, 2.3, 0)
     assert origins == [(1.0, 2.0, 0.5), (1.0, 2.3, 0.0)]
-    # the 3DS box is in millimetres: a 1 m cube around each origin
-    for g in geoms:
+    # the 3DS box is in millimetres, Z up: 1 x 2 x 3 m around each origin, B's turned 90 deg about Z
+    for g, half in zip(sorted(geoms, key=lambda g: g.to_world[1, 3]), ([0.5, 1.0, 1.5], [1.0, 0.5, 1.5])):
         (mesh,) = read_model(scene, g)
-        np.testing.assert_allclose(mesh.positions.min(0), g.to_world[:3, 3] - 0.5, atol=1e-6)
-        np.testing.assert_allclose(mesh.positions.max(0), g.to_world[:3, 3] + 0.5, atol=1e-6)
+        np.testing.assert_allclose(mesh.positions.min(0), g.to_world[:3, 3] - half, atol=1e-6)
+        np.testing.assert_allclose(mesh.positions.max(0), g.to_world[:3, 3] + half, atol=1e-6)
         # the 3DS material's sRGB (200, 30, 30) as linear
         lin = [((c / 255 + 0.055) / 1.055) ** 2.4 for c in (200, 30, 30)]
         assert mesh.color == pytest.approx(tuple(lin), abs=1e-3)
