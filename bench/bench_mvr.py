@@ -1,6 +1,7 @@
 """MVR import at scale: a generated rig of trusses, fixtures, set and focus points, imported, baked, rendered.
 
     python bench/bench_mvr.py [--lines 5] [--per-line 24] [--resolution 960x540] [--out DIR] [--keep]
+                              [--import-only] [--no-render]
 
 The rig (written with pymvr, models as tiny 3DS and GLB boxes, the GDTFs from
 ../shared/data): ``--lines`` truss lines of four 3 m box-truss segments
@@ -90,6 +91,21 @@ def make_rig(path: Path, lines: int, per_line: int) -> Path:
                             layer("Set", 92, scene_objects=set_objects)], files, symdefs=[segment])
 
 
+def add_look(show_path: Path) -> None:
+    """A third cue for the picture: the moving heads at 40 % on their focus points in two colours, the pars amber."""
+    import yaml
+
+    show = yaml.safe_load(show_path.read_text())
+    levels = {}
+    for n, (fid, lit) in enumerate(show["cues"][1]["levels"].items()):
+        if "aim" in lit:
+            levels[fid] = {"intensity": 0.4, "aim": lit["aim"], "color": "#ff5a1e" if n % 2 else "#3c64ff"}
+        else:
+            levels[fid] = {"intensity": 0.25, "color": "#ffb040"}
+    show["cues"].append({"cue": 3, "label": "Look", "fade": 0, "hold": 2, "levels": levels})
+    show_path.write_text(yaml.safe_dump(show, sort_keys=False))
+
+
 def timed(cmd: list[str]) -> tuple[float, float, str]:
     """Wall and CPU (user + sys of the child) seconds of a command, and its output."""
     before = os.times()
@@ -111,6 +127,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, help="work folder (default: a temporary one)")
     ap.add_argument("--keep", action="store_true", help="keep the work folder")
     ap.add_argument("--no-render", action="store_true")
+    ap.add_argument("--import-only", action="store_true", help="stop after the import (for large rigs)")
     args = ap.parse_args()
     work = args.out or Path(tempfile.mkdtemp(prefix="bench-mvr-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -124,13 +141,20 @@ def main() -> None:
     wall, cpu, text = timed(sr + ["venue", "from-mvr", str(rig), "--out", str(venue), "--resolution", args.resolution])
     print(text.strip().splitlines()[-3])
     print(f"import: {wall:.2f} s wall, {cpu:.2f} s CPU, load average {os.getloadavg()[0]:.1f}")
+    if args.import_only:
+        if not args.keep and args.out is None:
+            shutil.rmtree(work, ignore_errors=True)
+        return
     wall, cpu, text = timed(sr + ["bake", str(venue / "bake.yaml"), "-q"])
     print(text.strip().splitlines()[-1])
     print(f"bake: {wall:.1f} s wall, {cpu:.1f} s CPU, load average {os.getloadavg()[0]:.1f}")
     if not args.no_render:
-        wall, cpu, text = timed(sr + ["render", str(venue / "show.yaml"), "--cues", "2", "--out", str(venue / "render")])
-        print(f"render cue 2: {wall:.1f} s wall, {cpu:.1f} s CPU, load average {os.getloadavg()[0]:.1f}")
-        print("hold still:", next((venue / "render" / "holds").glob("cue_2_*.png")))
+        add_look(venue / "show.yaml")
+        wall, cpu, text = timed(sr + ["render", str(venue / "show.yaml"), "--cues", "2-3",
+                                      "--out", str(venue / "render")])
+        print(f"render cues 2 and 3: {wall:.1f} s wall, {cpu:.1f} s CPU, load average {os.getloadavg()[0]:.1f}")
+        for still in sorted((venue / "render" / "holds").glob("cue_*.png")):
+            print("hold still:", still)
     if not args.keep and args.out is None:
         shutil.rmtree(work, ignore_errors=True)
 

@@ -145,6 +145,9 @@ def from_mvr(rig, out, info, as_json, camera, look_at, fov, resolution, layers, 
     click.echo(f"wrote {report.out}: {len(plan.fixtures)} fixtures, {plan.objects_used} objects "
                f"({tris} triangles in {len(plan.groups)} material(s)), {len(plan.marks)} marks, "
                f"layers {', '.join(plan.layers)}")
+    if not plan.marks:
+        click.echo("marks: the MVR has no focus points; add marks to bake.yaml "
+                   "(marks: [{name: DSC, position: [x, y, z], radius: 0.5}]) before baking")
     click.echo(f"camera: position {cam['position']}, look_at {cam['look_at']}, fov {cam['fov_deg']:g} deg "
                f"(change with --camera x,y,z --look-at x,y,z, or in bake.yaml)")
     click.echo(f"next: showrender bake {report.bake_yaml} && showrender venue check {report.out} && "

@@ -34,7 +34,7 @@ from showrender.errors import FormatError, ShowrenderError, UnknownMode
 from showrender.formats.gdtf import ModeGeometry, mode_geometry
 from showrender.formats.gltf import write_ply
 from showrender.formats.mvr import (
-    MvrFixture, MvrScene, euler_xyz_deg, read_model, read_mvr, rotation_part,
+    MvrFixture, MvrScene, euler_xyz_deg, norm_uuid, read_model, read_mvr, rotation_part,
 )
 
 PASS_INTENSITY_CD = 1000.0
@@ -328,25 +328,44 @@ def parse_point(text: str, option: str) -> tuple[float, float, float]:
 
 
 def front_of_house(plan: RigPlan, fov_deg: float, width: int, height: int) -> dict[str, Any]:
-    """A camera on the audience side (-Y, MVR has none) at eye height, framing the rig's bounding box.
+    """A camera on the audience side (-Y; MVR has none) at eye height, framing the rig's bounding box.
 
-    World metres; the box is the fixtures' lenses, the models and the focus points.
+    The box is the fixtures' lenses, the models and the focus points, down
+    to the floor (world metres). The camera looks at the box's centre and
+    steps back along -Y until all eight corners project inside the image
+    with a 4 % margin (:func:`showrender.kernel.camera.project_points`).
     """
+    import torch
+
+    from showrender.kernel.camera import project_points
+
     if plan.bbox is None:
         lo, hi = (-2.0, -2.0, plan.floor_z), (2.0, 2.0, plan.floor_z + 3.0)
     else:
         lo, hi = plan.bbox
     # the stage under the rig is what the view is for: the box reaches down to the floor
-    lo = (lo[0], lo[1], min(lo[2], plan.floor_z))
+    eye = plan.floor_z + EYE_HEIGHT_M
+    lo, hi = [lo[0], lo[1], min(lo[2], plan.floor_z)], [hi[0], hi[1], max(hi[2], eye)]
+    for axis in (0, 1):  # a single fixture still gets a few metres of stage around it
+        if hi[axis] - lo[axis] < 4.0:
+            mid = (lo[axis] + hi[axis]) / 2
+            lo[axis], hi[axis] = mid - 2.0, mid + 2.0
     cx, cy, cz = ((a + b) / 2 for a, b in zip(lo, hi))
-    cz = min(cz, plan.floor_z + EYE_HEIGHT_M)  # look at the stage, not into the grid
-    half_w = max((hi[0] - lo[0]) / 2, 2.0) * 1.1
-    half_h = max(hi[2] - cz, cz - lo[2], 1.5) * 1.1
-    tx = math.tan(math.radians(fov_deg) / 2)
-    ty = tx * height / width
-    distance = max(half_w / tx, half_h / ty)
-    position = [round(cx, 3), round(lo[1] - distance, 3), round(max(plan.floor_z + EYE_HEIGHT_M, cz), 3)]
-    return {"position": position, "look_at": [round(cx, 3), round(cy, 3), round(cz, 3)], "up": [0, 0, 1],
+    corners = torch.tensor([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])],
+                           dtype=torch.float64)
+    target = torch.tensor([cx, cy, cz], dtype=torch.float64)
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+    distance = 1.0
+    while distance < 10_000:
+        position = torch.tensor([cx, lo[1] - distance, eye], dtype=torch.float64)
+        col, row, depth = project_points(corners, position, target, up, fov_deg, width, height)
+        inside = ((depth > 0).all() and (col >= 0.04 * width).all() and (col <= 0.96 * width).all()
+                  and (row >= 0.04 * height).all() and (row <= 0.96 * height).all())
+        if inside:
+            break
+        distance *= 1.05
+    return {"position": [round(cx, 3), round(lo[1] - distance, 3), round(eye, 3)],
+            "look_at": [round(cx, 3), round(cy, 3), round(cz, 3)], "up": [0, 0, 1],
             "fov_deg": fov_deg, "fov_axis": "x"}
 
 
@@ -478,11 +497,8 @@ def _show_doc(plan: RigPlan, path: Path) -> dict[str, Any]:
     patch = []
     black: dict[str, Any] = {}
     full: dict[str, Any] = {}
-    marks_by_uuid = {}
-    for fp, mark in zip([f for f in plan.scene.focus_points if f.layer in plan.layers], plan.marks):
-        from showrender.formats.mvr import norm_uuid
-
-        marks_by_uuid[norm_uuid(fp.uuid)] = mark["name"]
+    chosen_points = [f for f in plan.scene.focus_points if f.layer in plan.layers]
+    marks_by_uuid = {norm_uuid(fp.uuid): mark["name"] for fp, mark in zip(chosen_points, plan.marks)}
     for p in plan.fixtures:
         if p.universe is None:
             continue  # a mode without channels: nothing to patch
@@ -502,6 +518,8 @@ def _show_doc(plan: RigPlan, path: Path) -> dict[str, Any]:
         "name": path.stem,
         "venue": ".",
         "fps": 30,
+        # as the demo show: faces at about 1500 lux sit near mid-grey in the PNG and MP4 previews
+        "exposure_ev": -8,
         "patch": patch,
         "cues": [
             {"cue": 1, "label": "Home, black", "fade": 0, "hold": 2, "levels": black},
