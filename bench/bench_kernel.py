@@ -3,16 +3,27 @@
 A light-frame is one fixture's contribution to one frame. Everything is
 measured in one run on the same synthetic 1280x720 venue (a floor under a
 row of overhead spots with gobos), so the ratios hold on a shared, noisy
-machine even when the absolute figures move.
+machine even when the absolute figures move. Each row gives the wall-clock
+rate, the CPU seconds of that run (all threads; less affected by other
+jobs than the wall clock) and the load average when it was measured. The
+fog rows time the whole relight with fog (its surface term included).
 
     python bench/bench_kernel.py [--width 1280 --height 720 --lights 8 --looks 4 --steps 8 --device cpu]
+                                 [--threads 2] [--before DIR]
+
+``--before DIR``: also time another checkout's kernel (for example main's,
+``git worktree add --detach DIR main``) on the same case in this run, in a
+subprocess with ``PYTHONPATH=DIR``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -24,6 +35,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from showrender.kernel.beam import beam_frame  # noqa: E402
 from showrender.kernel.relight import BeamParams, FogParams, make_scene, relight  # noqa: E402
+
+try:  # this checkout's additions; absent in an older one timed with --before
+    from showrender.kernel.fused_fog import fused_fog_problem  # noqa: E402
+    from showrender.kernel.relight import with_fog_samples  # noqa: E402
+except ImportError:  # pragma: no cover
+    fused_fog_problem = with_fog_samples = None
 from synthetic import floor_hits, floor_radiance  # noqa: E402
 
 
@@ -131,15 +148,47 @@ def naive_numpy(scene, beams, look, fog, steps):
 
 
 def timed(fn, repeat):
+    """Best of ``repeat`` runs after a warm-up: (wall seconds, CPU seconds of that run, load average)."""
     fn()  # warm-up (and compilation)
-    best = math.inf
+    best = (math.inf, math.inf)
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         fn()
         if torch.cuda.is_available():
             torch.cuda.synchronize()
-        best = min(best, time.perf_counter() - start)
-    return best
+        best = min(best, (time.perf_counter() - start, time.process_time() - cpu))
+    return best[0], best[1], os.getloadavg()[0]
+
+
+def kernel_rows(args, dev, light_frames, with_new=True):
+    """{(path, term): (light-frames/s, CPU s per run, load)} for the kernel's paths."""
+    scene, beams = make_case(args.width, args.height, args.lights, args.looks, args.steps)
+    st, bp, fog = to_torch(scene, beams, dev, args.width, args.height)
+    rows = {}
+
+    def row(key, fn):
+        wall, cpu, load = timed(fn, args.repeat)
+        rows[key] = (light_frames / wall, cpu, load)
+
+    with torch.inference_mode():
+        row(("eager", "surface"), lambda: relight(st, bp, None, steps=args.steps))
+        row(("eager", "fog"), lambda: relight(st, bp, fog, steps=args.steps))
+        os.environ["SHOWRENDER_NO_FUSED_FOG"] = "1"  # the torch.compile'd march alone
+        try:
+            row(("torch.compile march", "fog"), lambda: relight(st, bp, fog, steps=args.steps, compiled=True))
+        finally:
+            del os.environ["SHOWRENDER_NO_FUSED_FOG"]
+        if with_new and with_fog_samples is not None:
+            fused = fused_fog_problem() is None and dev.type == "cpu"
+            if fused:
+                row(("fused C++", "fog"), lambda: relight(st, bp, fog, steps=args.steps, compiled=True))
+            for step in (2, 4):
+                small = with_fog_samples(st, step)
+                row((f"eager, fog_scale 1/{step}", "fog"), lambda: relight(small, bp, fog, steps=args.steps))
+                if fused:
+                    row((f"fused, fog_scale 1/{step}", "fog"),
+                        lambda: relight(small, bp, fog, steps=args.steps, compiled=True))
+    return rows, scene, beams
 
 
 def main():
@@ -151,31 +200,47 @@ def main():
     ap.add_argument("--steps", type=int, default=8)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=2, help="torch threads (the fused kernel uses as many)")
     ap.add_argument("--skip-naive", action="store_true")
+    ap.add_argument("--before", type=Path, help="another checkout whose kernel to time in this run")
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # the --before subprocess
     args = ap.parse_args()
-    scene, beams = make_case(args.width, args.height, args.lights, args.looks, args.steps)
+    torch.set_num_threads(args.threads)
     dev = torch.device(args.device)
-    st, bp, fog = to_torch(scene, beams, dev, args.width, args.height)
     light_frames = args.lights * args.looks
+    if args.json:  # run by --before in another checkout: its kernel's rows only
+        rows, _, _ = kernel_rows(args, dev, light_frames, with_new=False)
+        print(json.dumps([[list(k), list(v)] for k, v in rows.items()]))
+        return
     print(f"# {args.width}x{args.height}, {args.lights} lights x {args.looks} looks, fog {args.steps} steps, "
           f"device {args.device}, torch {torch.__version__}, {torch.get_num_threads()} threads, "
-          f"{platform.processor() or platform.machine()}")
+          f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}; fused kernel: "
+          f"{(fused_fog_problem() or 'built') if fused_fog_problem else 'absent'}")
     rows = {}
-    with torch.inference_mode():
-        for term, f in (("surface", None), ("fog", fog)):
-            secs = timed(lambda: relight(st, bp, f, steps=args.steps), args.repeat)
-            rows[("showrender", term)] = light_frames / secs
-        secs = timed(lambda: relight(st, bp, fog, steps=args.steps, compiled=True), args.repeat)
-        rows[("  compiled", "fog")] = light_frames / secs
+    if args.before is not None:
+        argv = [sys.executable, str(args.before / "bench" / "bench_kernel.py"), "--json", "--skip-naive",
+                *(f"--{k}={getattr(args, k)}" for k in ("width", "height", "lights", "looks", "steps", "device",
+                                                        "repeat", "threads"))]
+        # main's bench has no --json/--threads: this file's own functions run on the other checkout's kernel
+        code = (f"import sys; sys.argv = {argv[1:]!r}; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+                "import bench_kernel; bench_kernel.main()")
+        env = dict(os.environ, PYTHONPATH=str(args.before))
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        for key, value in json.loads(out.stdout.strip().splitlines()[-1]):
+            rows[(f"before: {key[0]}", key[1])] = tuple(value)
+    new_rows, scene, beams = kernel_rows(args, dev, light_frames)
+    rows.update(new_rows)
     if not args.skip_naive:
         for term, f in (("surface", None), ("fog", (0.05, 0.045, 0.3))):
-            secs = timed(lambda: naive_numpy(scene, beams, 0, f, args.steps), 1)
-            rows[("naive numpy", term)] = args.lights / secs
-    print(f"{'implementation':<16} {'term':<8} {'light-frames/s':>15} {'x naive':>8}")
-    for (name, term), lfps in rows.items():
+            start, cpu = time.perf_counter(), time.process_time()
+            naive_numpy(scene, beams, 0, f, args.steps)
+            rows[("naive numpy", term)] = (args.lights / (time.perf_counter() - start),
+                                           time.process_time() - cpu, os.getloadavg()[0])
+    print(f"{'implementation':<28} {'term':<8} {'light-frames/s':>15} {'x naive':>8} {'CPU s/run':>10} {'load':>6}")
+    for (name, term), (lfps, cpu, load) in rows.items():
         naive = rows.get(("naive numpy", term))
-        ratio = f"{lfps / naive:8.1f}" if naive else "       -"
-        print(f"{name:<16} {term:<8} {lfps:15.2f} {ratio}")
+        ratio = f"{lfps / naive[0]:8.1f}" if naive else "       -"
+        print(f"{name:<28} {term:<8} {lfps:15.2f} {ratio} {cpu:10.3f} {load:6.2f}")
 
 
 if __name__ == "__main__":

@@ -23,12 +23,14 @@ import torch
 
 from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
 from showrender.kernel.fog import cone_interval, march_fog
+from showrender.kernel.fused_fog import fused_fog_items, fused_fog_problem
 from showrender.kernel.upsample import UpsampleGuide, bilateral_guide, subsample, upsample
 
 TILE = 16  # pixels along a tile's edge
 _FOG_SPHERES = 16  # spheres covering one tile's camera rays, for culling
 _SURFACE_CHUNK = 1 << 17  # pixel evaluations per chunk
 _FOG_CHUNK = 1 << 18  # pixel x step evaluations per chunk
+_FUSED_CHUNK = 2048  # items per call of the fused kernel (6 MB of output)
 _ANGLE_SLACK = 1e-4  # radians added to culling tests so float error never drops a lit tile
 
 
@@ -370,9 +372,10 @@ def relight(
         beams: (N, L) beam parameters, L matching ``scene.light_index``.
         fog: per-look fog or None; a look with sigma_t 0 has none.
         steps: ray-march steps per pixel and light inside the beam.
-        compiled: march the fog through torch.compile (fused loops: about
-            1.7x on a 2-core CPU; the first call in a process compiles, some
-            seconds, cached on disk by torch after that).
+        compiled: march the fog through a compiled path: on a CPU the fused
+            C++ kernel (``kernel/fused_fog.py``; built once per machine, a minute
+            or more) where it builds, else (and on a GPU) ``march_fog`` through
+            torch.compile (the first call in a process compiles, some seconds).
 
     Returns:
         (N, H, W, 3) linear radiance, float32.
@@ -407,6 +410,14 @@ def _add_fog(scene, beams, flat, fog, steps, compiled, out):
     """Add the fog of every (look, light) to ``out`` (N * Nt, S, 3), tile order of ``scene``."""
     lights = beams.rgb.shape[1]
     tiles, size = scene.hit.shape
+    if compiled and fused_fog_available(out.device):
+        # One fused pass per ray in C++ (kernel/fused_fog.py): open, gobo and shadowed
+        # items alike, in chunks large enough to keep both cores busy.
+        items = fog_items(scene, beams)
+        for start in range(0, items.shape[0], _FUSED_CHUNK):
+            look, light, tile = items[start : start + _FUSED_CHUNK].unbind(1)
+            out.index_add_(0, look * tiles + tile, fused_fog_items(scene, flat, fog, look, light, tile, lights, steps))
+        return
     march = compiled_march() if compiled else march_fog
     for by_gobo in _by_gobo(fog_items(scene, beams), beams):
         for items, shadowed in _by_shadow(by_gobo, scene):
@@ -415,6 +426,12 @@ def _add_fog(scene, beams, flat, fog, steps, compiled, out):
                 look, light, tile = items[start : start + chunk].unbind(1)
                 value = _shade_fog(scene, flat, fog, look, light, tile, lights, steps, march, shadowed)
                 out.index_add_(0, look * tiles + tile, value)
+
+
+def fused_fog_available(device: torch.device | str) -> bool:
+    """Whether ``relight(compiled=True)`` marches fog with the fused C++ kernel on ``device``
+    (a CPU where it builds; :func:`~showrender.kernel.fused_fog.fused_fog_problem` says why not)."""
+    return torch.device(device).type == "cpu" and fused_fog_problem() is None
 
 
 def _flat_beams(beams: BeamParams) -> dict[str, torch.Tensor]:

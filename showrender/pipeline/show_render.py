@@ -119,7 +119,8 @@ class Prepared:
 
 
 # torch.compile takes 10-20 s once per process and then marches fog about 1.5x
-# faster (bench/bench_show.py); below this many images it does not pay.
+# faster (bench/bench_show.py); below this many images it does not pay. The fused C++
+# kernel (kernel/fused_fog.py) is built once per machine and is used from the same count.
 COMPILE_MIN_IMAGES = 500
 
 
@@ -298,6 +299,7 @@ class Renderer:
         self.light_frames = 0
         self.cache_bytes = 0
         self.compiled = False
+        self.march = "eager"  # eager | compiled (torch.compile) | fused (the C++ kernel)
 
     def choose_march(self, images: int) -> str | None:
         """Compile the fog march when asked (or, by default, for a render of ``images`` >=
@@ -306,12 +308,22 @@ class Renderer:
         wanted = self.opts.compile if self.opts.compile is not None else images >= COMPILE_MIN_IMAGES
         if not wanted or self.show.fog is None or self.steps <= 0:
             return None
+        from showrender.kernel.fused_fog import fused_fog_problem
         from showrender.kernel.relight import compiled_march_problem
 
+        fused = fused_fog_problem() if self.device.type == "cpu" else "not on a CPU"
+        if fused is None:  # the fused C++ kernel (kernel/fused_fog.py), built once per machine
+            self.compiled, self.march = True, "fused"
+            return None
         shadows = any(m is not None for m in self.prep.venue.shadows)  # the shadowed graphs too
         problem = compiled_march_problem(self.steps, self.device, shadows=shadows)
         self.compiled = problem is None
-        return None if problem is None else f"torch.compile is not available ({problem}); fog is marched eagerly"
+        self.march = "compiled" if self.compiled else "eager"
+        cpu_note = f" (the fused fog kernel: {fused})" if self.device.type == "cpu" else ""
+        if problem is None:
+            return f"the fused fog kernel is not available ({fused}); fog is marched with torch.compile" \
+                if cpu_note else None
+        return f"torch.compile is not available ({problem}); fog is marched eagerly{cpu_note}"
 
     def header(self, chunk: Chunk, frame: int, fingerprint: str) -> dict:
         import OpenEXR
@@ -342,7 +354,7 @@ class Renderer:
             "showrender:fps": float(fps),
             "showrender:fog_steps": self.steps,
             "showrender:fog_scale": float(self.fog_scale),
-            "showrender:fog_march": "compiled" if self.compiled else "eager",
+            "showrender:fog_march": self.march,
             "showrender:motion_samples": 1 if chunk.still else self.samples,
             "showrender:seed": self.show.render.seed,
             "showrender:fingerprint": fingerprint,

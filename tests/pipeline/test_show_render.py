@@ -22,6 +22,7 @@ from showrender.cli.main import cli
 from showrender.errors import ShowrenderError
 from showrender.formats.exr import read_exr, read_exr_header
 from showrender.formats.show_yaml import read_show
+from showrender.kernel.fused_fog import fused_fog_problem
 from showrender.formats.video import probe_video
 from showrender.pipeline.show_render import RenderOptions, render_show
 
@@ -182,17 +183,20 @@ def test_fog_march_compiled_on_request_or_eager_with_a_warning(tmp_path, monkeyp
     eager = render(show, tmp_path / "eager", video=False)
     assert read_exr_header(eager.out / "frames" / "f000015.exr")["showrender:fog_march"] == "eager"
     compiled = render(show, tmp_path / "compiled", video=False, compile=True)
-    assert read_exr_header(compiled.out / "frames" / "f000015.exr")["showrender:fog_march"] == "compiled"
+    fast = "fused" if fused_fog_problem() is None else "compiled"  # the C++ kernel where it builds
+    assert read_exr_header(compiled.out / "frames" / "f000015.exr")["showrender:fog_march"] == fast
     for name in ("frames/f000015.exr", "holds/cue_2_f000030.exr"):
         ref, _ = read_exr(eager.out / name)
         np.testing.assert_allclose(read_exr(compiled.out / name)[0], ref, rtol=2e-3, atol=1e-5 * ref.max())
 
+    monkeypatch.setenv("SHOWRENDER_NO_FUSED_FOG", "1")
     monkeypatch.setattr(relight, "compiled_march_problem",
                         lambda steps, device, shadows=False: "InvalidCxxCompiler: no g++")
     said = []
     s = render_show(read_show(show), RenderOptions(out=tmp_path / "fallback", progress=False, video=False,
                                                    compile=True), echo=said.append)
-    assert any(line.startswith("warning: torch.compile is not available (InvalidCxxCompiler") for line in said)
+    assert any(line.startswith("warning: torch.compile is not available (InvalidCxxCompiler") and
+               line.endswith("(the fused fog kernel: SHOWRENDER_NO_FUSED_FOG is set)") for line in said), said
     assert read_exr_header(s.out / "frames" / "f000015.exr")["showrender:fog_march"] == "eager"
 
 

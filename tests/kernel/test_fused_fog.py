@@ -1,0 +1,123 @@
+"""The fused C++ fog kernel against the torch code, its reference (``fog.march_fog``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from showrender.kernel.beam import beam_frame
+from showrender.kernel.fused_fog import fused_fog_problem
+from showrender.kernel.relight import BeamParams, FogParams, make_scene, relight, with_fog_samples
+
+
+@pytest.fixture(scope="module")
+def fused():
+    problem = fused_fog_problem()  # builds it once per machine (a minute or more)
+    if problem is not None:
+        pytest.skip(f"the fused fog kernel cannot be built here: {problem}")
+
+
+def _scene(width=64, height=48, steps=8, seed=0, maps=None):
+    """A camera over a floor with a pillar, three fixtures, a grey and a coloured gobo."""
+    cam = torch.tensor([0.0, -6.0, 3.0])
+    gen = torch.Generator().manual_seed(seed)
+    forward = torch.nn.functional.normalize(torch.tensor([0.0, 6.0, -3.0]), dim=0)
+    right = torch.nn.functional.normalize(torch.linalg.cross(forward, torch.tensor([0.0, 0.0, 1.0])), dim=0)
+    up = torch.linalg.cross(right, forward)
+    tan = math.tan(math.radians(35))
+    xs = ((torch.arange(width) + 0.5) / width * 2 - 1) * tan
+    ys = (1 - (torch.arange(height) + 0.5) / height * 2) * tan * height / width
+    rays = torch.nn.functional.normalize(forward + xs[None, :, None] * right + ys[:, None, None] * up, dim=-1)
+    t_max = torch.where(rays[..., 2] < 0, -cam[2] / rays[..., 2], torch.full((height, width), 40.0)).clamp_max(40.0)
+    t_max[:, 20:26] *= 0.5  # a pillar in front
+    lights = torch.tensor([[0.0, 1.0, 5.0], [-2.0, 0.0, 4.0], [1.5, 2.0, 0.3]])  # the last one low, seen up close
+    c = (torch.arange(32) + 0.5) / 32 - 0.5
+    rings = ((torch.hypot(c[None], c[:, None]) * 30).sin() > 0).float()
+    grey = torch.stack([torch.ones(32, 32), rings])[..., None]
+    colour = torch.stack([torch.ones(32, 32, 3), torch.stack([rings, 1 - rings, 0.5 + 0 * rings], -1)])
+    scene = make_scene(cam + t_max[..., None] * rays, torch.ones((height, width)), torch.zeros((3, height, width, 3)),
+                       lights, torch.tensor([1000.0, 500.0, 200.0]), cam, rays, t_max, None,
+                       torch.rand((height, width, steps), generator=gen), maps)
+    return scene, grey, colour
+
+
+def _beams(scene, gobo: bool):
+    looks, lights = 2, 3
+    gen = torch.Generator().manual_seed(7)
+    aims = torch.stack([torch.rand(looks, lights, generator=gen) * 4 - 2, torch.rand(looks, lights, generator=gen) * 3,
+                        torch.zeros(looks, lights)], -1)
+    right, up, fwd = beam_frame(aims - scene.light_pos[None], None, torch.rand(looks, lights, generator=gen) * 360)
+    half = torch.deg2rad(torch.tensor([[12.0, 20.0, 30.0], [8.0, 25.0, 40.0]]))
+    soft = torch.tensor([[0.0, 0.3, 0.6], [0.2, 0.0, 1.0]])
+    isw = torch.where(soft > 0, 1 / (soft * half), torch.zeros_like(half))
+    index = torch.tensor([[1, 0, 1], [0, 1, 1]]) if gobo else torch.zeros((looks, lights), dtype=torch.long)
+    return BeamParams(torch.rand(looks, lights, 3, generator=gen) + 0.2, torch.stack([right, up, fwd], 2), half,
+                      half.cos(), half.tan(), isw, index)
+
+
+FOG = FogParams(torch.tensor([0.05, 0.12]), torch.tensor([0.045, 0.1]), torch.tensor([0.3, -0.2]))
+
+
+def _close(fast, eager):
+    """The fast path to the reference, OIIO style: float32 maths in another order (and
+    -ffast-math's acosf) may flip a sample lying on a hard beam edge, so a few pixels
+    may differ by up to an eighth of a sample's share; all others agree to 1e-3."""
+    peak = float(eager.abs().max())
+    assert peak > 0
+    diff = (fast - eager).abs()
+    off = diff > 1e-3 * eager.abs() + 1e-5 * peak
+    assert float(off.float().mean()) < 0.002, f"{float(off.float().mean()):.4%} of values differ"
+    assert float(diff.max()) < 0.02 * peak, f"worst {float(diff.max()) / peak:.2%} of the peak"
+    assert abs(float(fast.sum() / eager.sum()) - 1) < 1e-4
+
+
+@pytest.mark.parametrize("kind", ["open", "grey gobo", "coloured gobo"])
+def test_fused_fog_matches_the_torch_march(fused, kind):
+    scene, grey, colour = _scene()
+    gobo = kind != "open"
+    if gobo:
+        scene.gobos = grey if kind == "grey gobo" else colour
+    beams = _beams(scene, gobo)
+    eager = relight(scene, beams, FOG, steps=8)
+    fast = relight(scene, beams, FOG, steps=8, compiled=True)
+    _close(fast, eager)
+    assert not torch.equal(fast, eager)  # it really is another code path
+
+
+def test_fused_fog_at_reduced_resolution_and_other_step_counts(fused):
+    scene, grey, _ = _scene(steps=13)
+    scene.gobos = grey
+    beams = _beams(scene, True)
+    for steps in (1, 5, 13):
+        _close(relight(scene, beams, FOG, steps=steps, compiled=True), relight(scene, beams, FOG, steps=steps))
+    half = with_fog_samples(scene, 2)
+    _close(relight(half, beams, FOG, steps=8, compiled=True), relight(half, beams, FOG, steps=8))
+
+
+def test_fused_fog_fetches_the_distance_maps_as_the_torch_march(fused):
+    """Two of the three lights with a map (a box under the first, float16 as loaded); the
+    third has none and fetches nothing."""
+    from synthetic import box_distance_map
+
+    lights = [[0.0, 1.0, 5.0], [-2.0, 0.0, 4.0]]
+    maps = [torch.from_numpy(box_distance_map(np.array(light), [-0.6, 0.4, 3.0], [0.6, 1.6, 3.3], rows=128))
+            .half() for light in lights] + [None]
+    plain, grey, _ = _scene()
+    scene, _, _ = _scene(maps=maps)
+    plain.gobos = scene.gobos = grey
+    beams = _beams(scene, True)
+    eager = relight(scene, beams, FOG, steps=8)
+    assert float((relight(plain, beams, FOG, steps=8) - eager).max()) > 0.05 * float(eager.max()), "no shadow"
+    _close(relight(scene, beams, FOG, steps=8, compiled=True), eager)
+
+
+def test_without_the_kernel_the_compiled_path_is_the_torch_code(monkeypatch):
+    """SHOWRENDER_NO_FUSED_FOG (or a failed build) falls back to the torch march, same pixels."""
+    monkeypatch.setenv("SHOWRENDER_NO_FUSED_FOG", "1")
+    assert fused_fog_problem() == "SHOWRENDER_NO_FUSED_FOG is set"
+    from showrender.kernel.relight import fused_fog_available
+
+    assert not fused_fog_available("cpu")
