@@ -220,9 +220,12 @@ def main() -> None:
         renderer.choose_march(0)
         movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
         t0 = time.perf_counter()
-        for unit in plan_units([Chunk(seg, seg.start, seg.stop) for seg in segs]):
-            renderer.render(unit, movie)
-        movie.close()
+        units = plan_units([Chunk(seg, seg.start, seg.stop) for seg in segs])
+        for unit in units:  # each unit its movie segment, joined at the end, as render_show does
+            segment = movie.segment(unit, "")
+            renderer.render(unit, segment)
+            segment.close()
+        movie.join(units, [""] * len(units))
         t_files = time.perf_counter() - t0
     print(f"with files ({args.motion_samples} motion sample(s) per moving frame): "
           f"the excerpt's {dmx.frame_count} frames ({stills + moving} images) in {t_files:.1f} s, "

@@ -25,6 +25,20 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
     return a, b
 
 
+def _workers(text: str) -> int | None:
+    from showrender.errors import ShowrenderError
+
+    if text == "auto":
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ShowrenderError(f"--workers {text!r}: expected a count of 1 or more, or auto")
+    return n
+
+
 @click.command("render")
 @click.argument("show", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path),
@@ -49,22 +63,33 @@ def _cue_range(text: str | None) -> tuple[float, float] | None:
               help="Fuse the fog march with torch.compile  [default: on from 500 images]")
 @click.option("--motion-samples", type=click.IntRange(1, 64), default=None,
               help="Sub-frame samples per moving frame (motion blur)  [default: the show's render.motion_samples]")
+@click.option("--workers", default="auto", show_default=True,
+              help="Worker processes of a local Dask cluster, one torch thread each; 1: render in this process; "
+                   "auto: one per core from 500 images.")
+@click.option("--scheduler", metavar="tcp://HOST:8786",
+              help="Send the units to this Dask cluster (--out, the show and the venue on storage every worker sees).")
+@click.option("--part", metavar="I/N", help="Render only the I-th of N parts (whole units), for a farm's job array.")
+@click.option("--assemble", is_flag=True,
+              help="Join the finished parts: movie, contact sheet, manifest (renders nothing).")
 @click.option("--no-video", is_flag=True, help="Write EXR/PNG only.")
 @click.option("--allow-outside", is_flag=True, help="Allow paths outside the show's folder tree.")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @click.option("--progress-every", type=click.FloatRange(min=0), default=30.0, show_default=True,
               help="Seconds between plain progress lines when stderr is not a terminal (a log, a pipe).")
-def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_scale, codec, caption, captions, exr_compression,
-        compile_march, motion_samples, no_video, allow_outside, no_progress, progress_every):
+def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_scale, codec, caption, captions,
+        exr_compression, compile_march, motion_samples, workers, scheduler, part, assemble, no_video, allow_outside,
+        no_progress, progress_every):
     """Render SHOW (a show YAML): one still per hold, every transition frame.
 
     \b
     Example:
       showrender render cues/demo.yaml --scale 0.5     # a draft, into renders/demo-draft/
       showrender render cues/demo.yaml --cues 3-4 --resume
+      showrender render show.yaml --scheduler tcp://farm:8786 --out /shared/renders/show
+      showrender render show.yaml --part 3/8 --out /shared/renders/show   # then --assemble
     """
     from showrender.formats.show_yaml import read_show
-    from showrender.pipeline.show_render import RenderOptions, parse_time, render_show
+    from showrender.pipeline.show_render import RenderOptions, parse_part, parse_time, render_show
 
     loaded = read_show(show, allow_outside=allow_outside)
     opts = RenderOptions(
@@ -73,6 +98,7 @@ def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_
         end_s=None if end is None else parse_time(end, loaded.fps),
         scale=scale, fog_steps=fog_steps, fog_scale=None if fog_scale is None else float(fog_scale), video=not no_video, codec=codec, caption=caption, captions=captions,
         exr_compression=exr_compression, progress=not no_progress, progress_every=progress_every, compile=compile_march,
-        motion_samples=motion_samples,
+        motion_samples=motion_samples, workers=_workers(workers), scheduler=scheduler,
+        part=None if part is None else parse_part(part), assemble=assemble,
     )
     render_show(loaded, opts, echo=click.echo)

@@ -8,6 +8,11 @@ matrix by FFmpeg's swscale. Frames carry ``pts = frame index`` in a
 ``1 / fps`` time base, so duration is exact. Written to a temp file and
 renamed.
 
+A show's movie is encoded in segments, one per render unit, each by its own
+:class:`VideoWriter` (so each starts on a key frame, with the same encoder
+settings), and :func:`join_segments` joins them by copying their packets
+into one file with shifted timestamps: no frame is decoded or encoded again.
+
 In: :class:`MediaGobo` decodes a movie (or reads a still) as a gobo image,
 frame chosen by show time, looped or held on its last frame.
 """
@@ -131,6 +136,77 @@ class VideoWriter:
         except Exception:  # noqa: BLE001 - closing a broken file; the temp goes anyway
             pass
         self.tmp.unlink(missing_ok=True)
+
+
+def _stream_params(s) -> tuple:
+    """What must be equal for segments' packets to play as one stream."""
+    ctx = s.codec_context
+    return (ctx.name, ctx.width, ctx.height, ctx.pix_fmt, bytes(ctx.extradata or b""))
+
+
+def join_segments(segments: list[tuple[Path, int]], path: str | Path, fps: float,
+                  metadata: dict[str, str] | None = None) -> Path:
+    """One movie from ``segments`` ((file, frames) in play order, each from a
+    :class:`VideoWriter` with the same codec, size and settings) by remuxing their
+    packets: segment k's timestamps shifted by the frames before it, so frame i of the
+    result has ``pts = i`` frames in a ``1 / fps`` time base, as one writer would give.
+    Nothing is decoded or re-encoded (a 150-frame hold stays its key frame and 149 tiny
+    repeats). Written to a temp file and renamed; a segment whose packet count is not its
+    frame count, or that another encoder setting made, is a :class:`FormatError`."""
+    import av
+
+    path = Path(path)
+    if not segments:
+        raise FormatError(path, None, "no segments to join")
+    rate = fps_fraction(fps)
+    tmp = temp_path(path, keep_suffix=True)
+    out = None
+    try:
+        with reading_movie(Path(segments[0][0])), av.open(str(segments[0][0])) as first:
+            template = _video_stream(first, Path(segments[0][0]))
+            params = _stream_params(template)
+            out = av.open(str(tmp), "w")
+            stream = out.add_stream_from_template(template)
+        stream.time_base = 1 / rate
+        for k, v in (metadata or {}).items():
+            out.metadata[k] = v
+        done = 0
+        for seg, frames in segments:
+            seg = Path(seg)
+            with reading_movie(seg), av.open(str(seg)) as c:
+                s = _video_stream(c, seg)
+                if _stream_params(s) != params:
+                    raise FormatError(seg, None, f"encoded with other settings than {segments[0][0]} "
+                                                 f"({_stream_params(s)[:4]} against {params[:4]}): render it again")
+                shift = Fraction(done) / rate / s.time_base  # the frames before, in this file's ticks
+                if shift.denominator != 1:
+                    raise FormatError(seg, None, f"time base {s.time_base} does not hold frames of 1/{rate} s")
+                count = 0
+                for packet in c.demux(s):
+                    if packet.size == 0 and packet.pts is None:  # the demuxer's flush packet
+                        continue
+                    packet.pts += int(shift)
+                    packet.dts += int(shift)
+                    packet.stream = stream
+                    out.mux(packet)
+                    count += 1
+            if count != frames:
+                raise FormatError(seg, None, f"expected {frames} frames, found {count} packets: render it again")
+            done += frames
+        out.close()
+        out = None
+        os.replace(tmp, path)
+    except (OSError, av.FFmpegError) as err:
+        raise FormatError(path, None, f"cannot write video: {getattr(err, 'strerror', None) or err}") from None
+    finally:
+        if out is not None:
+            try:
+                out.close()
+            except Exception:  # noqa: BLE001 - closing a broken file; the temp goes anyway
+                pass
+        if tmp.exists():
+            tmp.unlink(missing_ok=True)
+    return path
 
 
 @contextmanager

@@ -10,15 +10,22 @@ Stages (each a function, composed by :func:`render_show`):
    hold still that follows it. A unit needs nothing from any other unit;
 3. :meth:`Renderer.render` - DMX -> looks (``Rig``) -> pixels
    (``ContributionCache``, cold for each unit) -> EXR + PNG, atomically,
-   and the display frame to the :class:`Movie`, which is encoded as the
-   units come (a unit a resumed render skips is read back from its files);
-4. :func:`write_contact_sheet`, the manifest.
+   and the display frame to the unit's movie segment (:class:`Movie`: each
+   unit encodes its own, a unit a resumed render skips keeps its segment or
+   has one encoded from its files). The units run in this process
+   (:func:`render_here`) or as Dask tasks (``pipeline/distributed.py``);
+   ``part`` renders every N-th unit for a farm, ``assemble`` only joins;
+4. the segments joined into the movie (packets remuxed, nothing re-encoded),
+   :func:`write_contact_sheet`, the manifest.
+
+One render writes into a folder at a time (``pipeline/render_lock.py``).
 
 Output folder (default ``renders/<show name>/``)::
 
     holds/cue_<n>.exr|.png        one still per hold
     frames/f<frame>.exr|.png       every transition frame
     <show>.mp4                     the whole range at fps, holds repeated
+    segments/u<first>-<last>.<key>.mp4   each unit's part of the movie
     contact_sheet.png              every hold's still, labelled
     cues.txt, cues.json            the holds and transitions (the cue split)
     manifest.json                  every file with its cue, frames and time
@@ -89,6 +96,11 @@ class RenderOptions:
     fps: float | None = None
     compile: bool | None = None  # fog march through torch.compile; None: from COMPILE_MIN_IMAGES images on
     motion_samples: int | None = None  # None: the show's render.motion_samples
+    workers: int | None = 1  # 1: this process; N: a local Dask cluster of N one-thread workers; None: auto
+    scheduler: str | None = None  # tcp://HOST:8786: the units go to that Dask cluster
+    part: tuple[int, int] | None = None  # (I, N): only the I-th of N parts (whole units), no movie
+    assemble: bool = False  # movie, contact sheet and manifest from finished parts; renders nothing
+    connect_timeout_s: float = 20.0  # reaching a --scheduler
 
 
 @dataclass
@@ -301,12 +313,17 @@ class Renderer:
         self.compiled = False
         self.march = "eager"  # eager | compiled (torch.compile) | fused (the C++ kernel)
 
-    def choose_march(self, images: int) -> str | None:
-        """Compile the fog march when asked (or, by default, for a render of ``images`` >=
-        COMPILE_MIN_IMAGES, counted over the whole range so a resumed render decides alike);
-        returns a warning when compiling was wanted but fails."""
+    def compile_wanted(self, images: int) -> bool:
+        """Whether the fog march is compiled: when asked, or by default for a render of
+        ``images`` >= COMPILE_MIN_IMAGES, counted over the whole range so a resumed render
+        (and every worker of a distributed one) decides alike."""
         wanted = self.opts.compile if self.opts.compile is not None else images >= COMPILE_MIN_IMAGES
-        if not wanted or self.show.fog is None or self.steps <= 0:
+        return bool(wanted) and self.show.fog is not None and self.steps > 0
+
+    def choose_march(self, images: int) -> str | None:
+        """Compile the fog march if :meth:`compile_wanted`; returns a warning when
+        compiling was wanted but fails."""
+        if not self.compile_wanted(images):
             return None
         from showrender.kernel.fused_fog import fused_fog_problem
         from showrender.kernel.relight import compiled_march_problem
@@ -524,36 +541,113 @@ def _display_of(out: Path, name: str, exposure_ev: float, from_png: bool = True)
     return to_display(img[:, :, :3], exposure_ev)
 
 
+def unit_frames(unit: list[Chunk]) -> int:
+    """The show frames a unit covers (a hold's still counts for its whole hold)."""
+    return sum(c.stop - c.start for c in unit)
+
+
+def unit_images(unit: list[Chunk]) -> int:
+    """The images a unit renders (one per still, one per moving frame)."""
+    return sum(1 if c.still else c.stop - c.start for c in unit)
+
+
 class Movie:
     """``<show>.mp4`` (``.mov`` for ProRes): every frame of the range at fps, in order,
-    a hold's still repeated over its frames; written to a temp file, renamed by :meth:`close`.
+    a hold's still repeated over its frames.
 
-    Frames come from the renderer's memory (:meth:`add`) or, for a unit a
-    resumed render skipped, from its files (:meth:`add_from_files`).
+    Each render unit encodes its own segment (:meth:`segment`) into
+    ``segments/u<first>-<last>.<key><ext>``, ``key`` from the unit's fingerprint and
+    the movie's settings, so a segment is reused exactly when it would be encoded
+    alike. A fresh encoder per segment starts it on a key frame, with the settings
+    every segment shares. :meth:`join` remuxes the segments into the movie without
+    decoding them (``formats/video.py``). A unit a resumed render skips keeps its
+    segment, or has one encoded from its files (:meth:`ensure_segment`).
     """
 
     def __init__(self, prep: Prepared, out: Path, codec: str, crf: int, caption: bool, png_clean: bool = True):
-        from showrender.formats.video import CODECS, VideoWriter
+        from showrender.formats.video import CODECS
 
-        self.prep, self.out, self.caption, self.png_clean = prep, out, caption, png_clean
-        self.writer = VideoWriter(out / f"{prep.show.name}{CODECS[codec][2]}", prep.venue.width, prep.venue.height,
-                                  prep.fps, codec, crf,
-                                  metadata={"title": prep.show.name, "comment": "rendered by showrender"})
+        if codec not in CODECS:
+            raise ShowrenderError(f"codec {codec!r}: expected one of {', '.join(CODECS)}")
+        self.prep, self.out, self.codec, self.crf = prep, out, codec, crf
+        self.caption, self.png_clean = caption, png_clean
+        self.suffix = CODECS[codec][2]
+        self.path = out / f"{prep.show.name}{self.suffix}"
+
+    def settings(self) -> dict:
+        """What a worker needs to encode segments alike (plain values)."""
+        return {"codec": self.codec, "crf": self.crf, "caption": self.caption, "png_clean": self.png_clean}
+
+    def segment_path(self, unit: list[Chunk], fingerprint: str) -> Path:
+        import hashlib
+
+        key = hashlib.sha256(json.dumps([fingerprint, self.codec, self.crf, self.caption]).encode()).hexdigest()[:16]
+        return self.out / "segments" / f"u{unit[0].start:06d}-{unit[-1].stop - 1:06d}.{key}{self.suffix}"
+
+    def segment(self, unit: list[Chunk], fingerprint: str) -> MovieSegment:
+        """A writer for ``unit``'s segment; ``close`` renames it into place."""
+        return MovieSegment(self, self.segment_path(unit, fingerprint))
+
+    def ensure_segment(self, unit: list[Chunk], fingerprint: str) -> bool:
+        """Encode the segment of a finished unit from its files unless it is there;
+        returns whether it was encoded."""
+        if self.segment_path(unit, fingerprint).is_file():
+            return False
+        seg = self.segment(unit, fingerprint)
+        try:
+            seg.add_from_files(unit)
+        except BaseException:
+            seg.abort()
+            raise
+        seg.close()
+        return True
+
+    def join(self, units: list[list[Chunk]], prints: list[str]) -> Path:
+        """The movie from the units' segments, in order; the superseded segments of these
+        units (another fingerprint or setting) are removed."""
+        from showrender.formats.video import join_segments
+
+        paths = [self.segment_path(u, f) for u, f in zip(units, prints)]
+        missing = [p for p in paths if not p.is_file()]
+        if missing:
+            raise ShowrenderError(f"{missing[0]}: movie segment missing ({len(missing)} of {len(paths)}); "
+                                  "render again with --resume")
+        join_segments([(p, unit_frames(u)) for p, u in zip(paths, units)], self.path, self.prep.fps,
+                      metadata={"title": self.prep.show.name, "comment": "rendered by showrender"})
+        keep = {p.name for p in paths}
+        ranges = {p.name.split(".")[0] for p in paths}
+        for old in (self.out / "segments").glob(f"u*{self.suffix}"):
+            if old.name not in keep and old.name.split(".")[0] in ranges:
+                old.unlink(missing_ok=True)
+        return self.path
+
+
+class MovieSegment:
+    """One unit's part of the movie: frames come from the renderer's memory (:meth:`add`)
+    or, for a unit a resumed render skipped, from its files (:meth:`add_from_files`)."""
+
+    def __init__(self, movie: Movie, path: Path):
+        from showrender.formats.video import VideoWriter
+
+        self.movie = movie
+        prep = movie.prep
+        self.writer = VideoWriter(path, prep.venue.width, prep.venue.height, prep.fps, movie.codec, movie.crf)
 
     def add(self, chunk: Chunk, frame: int, rgb8: np.ndarray) -> None:
         """The display frame of ``frame`` (a still chunk: its whole hold)."""
         frames = range(chunk.start, chunk.stop) if chunk.still else range(frame, frame + 1)
-        if not self.caption:
+        if not self.movie.caption:
             self.writer.write(rgb8, repeat=len(frames))
             return
         for i in frames:
-            self.writer.write(_caption(rgb8, caption_text(chunk, i, self.prep.fps)))
+            self.writer.write(_caption(rgb8, caption_text(chunk, i, self.movie.prep.fps)))
 
     def add_from_files(self, unit: list[Chunk]) -> None:
+        m = self.movie
         for chunk in unit:
             for i in ([chunk.start] if chunk.still else range(chunk.start, chunk.stop)):
                 name = hold_name(chunk.segment) if chunk.still else frame_name(i)
-                self.add(chunk, i, _display_of(self.out, name, self.prep.show.exposure_ev, self.png_clean))
+                self.add(chunk, i, _display_of(m.out, name, m.prep.show.exposure_ev, m.png_clean))
 
     def close(self) -> Path:
         return self.writer.close()
@@ -750,6 +844,12 @@ class Summary:
     rendered: dict[str, int] = field(default_factory=dict)  # units rendered, by status before (new, changed, ...)
 
 
+def progress_where(chunk: Chunk, frame: int, fps: float) -> str:
+    """``cue <n> <kind> HH:MM:SS:FF``: where a render is, for its progress."""
+    kind = "hold" if chunk.still else chunk.segment.kind
+    return f"cue {chunk.segment.cue} {kind} {timecode(frame, fps)}"
+
+
 def _hms(seconds: float) -> str:
     s = max(0, int(round(seconds)))
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
@@ -788,11 +888,14 @@ class Progress:
 
     def image(self, chunk: Chunk, frame: int) -> None:
         """One image written: a hold's still (its whole hold) or one frame."""
-        frames = chunk.stop - chunk.start if chunk.still else 1
+        self.advance(chunk.stop - chunk.start if chunk.still else 1, 1, progress_where(chunk, frame, self.fps))
+
+    def advance(self, frames: int, images: int, where: str) -> None:
+        """``frames`` more show frames done in ``images`` images (from any worker); ``where``
+        the latest cue, kind and timecode."""
         self.done += frames
-        self.images += 1
-        kind = "hold" if chunk.still else chunk.segment.kind
-        self.where = f"cue {chunk.segment.cue} {kind} {timecode(frame, self.fps)}"
+        self.images += images
+        self.where = where or self.where
         if self.bar is not None:
             self.bar.set_postfix_str(self.where, refresh=False)
             self.bar.update(frames)
@@ -822,9 +925,11 @@ class Progress:
             self._line(self.clock())
 
 
-def sweep_stale_temps(out: Path) -> int:
+def sweep_stale_temps(out: Path, everyone: bool = False) -> int:
     """Remove the temp files a killed render left in ``out`` (their writer's process is
-    gone; a running render's own are kept); returns how many went."""
+    gone; a running render's own are kept); returns how many went. ``everyone``: every
+    temp, whatever its pid (a distributed render at its end, holding the folder's lock
+    with every task finished: what is left came from a worker killed on any host)."""
     gone = 0
     if not out.is_dir():
         return 0
@@ -833,8 +938,9 @@ def sweep_stale_temps(out: Path) -> int:
         if m is None or not path.is_file():
             continue
         try:
-            os.kill(int(m.group(1)), 0)
-            continue  # that process still runs
+            if not everyone:
+                os.kill(int(m.group(1)), 0)
+                continue  # that process still runs
         except ProcessLookupError:
             pass
         except (PermissionError, OverflowError, ValueError):
@@ -852,11 +958,131 @@ def default_out(show: Show, scale: float) -> Path:
     return Path("renders") / (show.name if scale == 1 else f"{show.name}-draft")
 
 
+@dataclass
+class UnitResult:
+    """What became of one unit: its fingerprint, its status before (``complete``: reused,
+    else ``render``/``new``/``changed``/``incomplete``), the EXRs written, and figures."""
+
+    index: int
+    fingerprint: str
+    status: str
+    written: int = 0
+    light_frames: int = 0
+    cache_bytes: int = 0
+    peak_rss_mb: float = 0.0
+    error: str | None = None   # a user error on a worker, as its one line
+    warnings: tuple[str, ...] = ()
+
+
+# Below this many images a local cluster's start (worker processes importing torch,
+# each loading the venue) costs more than the second core saves (docs/show.md).
+AUTO_MIN_IMAGES = 500
+
+
+def parse_part(text: str) -> tuple[int, int]:
+    """``I/N`` -> (I, N), 1 <= I <= N."""
+    i, sep, n = text.partition("/")
+    try:
+        part = int(i), int(n)
+    except ValueError:
+        part = None
+    if not sep or part is None or not 1 <= part[0] <= part[1]:
+        raise ShowrenderError(f"--part {text!r}: expected I/N with 1 <= I <= N (the I-th of N parts), e.g. 3/8")
+    return part
+
+
+def part_units(count: int, part: tuple[int, int] | None) -> list[int]:
+    """The indices of the units of part (I, N): every N-th unit from the (I-1)-th, so
+    each part gets a share of every stretch of the show (fog-heavy or not)."""
+    if part is None:
+        return list(range(count))
+    i, n = part
+    return list(range(i - 1, count, n))
+
+
+def choose_workers(opts: RenderOptions, images: int) -> int:
+    """Worker processes for a local render: ``opts.workers``, or by default one per core
+    from AUTO_MIN_IMAGES images (one, in this process, for less or on one core)."""
+    if opts.workers is not None:
+        if opts.workers < 1:
+            raise ShowrenderError(f"--workers {opts.workers}: expected 1 or more")
+        return opts.workers
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = os.cpu_count() or 1
+    return cores if cores > 1 and images >= AUTO_MIN_IMAGES else 1
+
+
+def render_here(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]], mine: list[int],
+                opts: RenderOptions, progress: Callable[[int], Progress | None]) -> list[UnitResult]:
+    """Render units ``mine`` in this process, one after another (``--workers 1``):
+    fingerprints in one pass forward in time, then each unit's status (``--resume``),
+    render or reuse, and its movie segment. ``progress(done_frames)`` makes the bar."""
+    prints = renderer.fingerprints([units[k] for k in mine])
+    status = [renderer.status(units[k], f) if opts.resume else "render" for k, f in zip(mine, prints)]
+    bar = progress(sum(unit_frames(units[k]) for k, st in zip(mine, status) if st == "complete"))
+    results = []
+    try:
+        for k, f, st in zip(mine, prints, status):
+            unit = units[k]
+            if st == "complete":
+                if movie is not None:
+                    movie.ensure_segment(unit, f)
+                results.append(UnitResult(k, f, st))
+                continue
+            seg = movie.segment(unit, f) if movie is not None else None
+            before = renderer.light_frames
+            try:
+                written = renderer.render(unit, seg, f, None if bar is None else bar.image)
+                if seg is not None:
+                    seg.close()
+            except BaseException:
+                if seg is not None:
+                    seg.abort()
+                raise
+            results.append(UnitResult(k, f, st, written, renderer.light_frames - before, renderer.cache_bytes))
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+def assemble_check(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]]) -> list[UnitResult]:
+    """``--assemble``: every unit must be complete (as ``--resume`` judges it); their
+    segments are encoded from the files where a part left none."""
+    prints = renderer.fingerprints(units)
+    results, missing = [], []
+    for k, (unit, f) in enumerate(zip(units, prints)):
+        st = renderer.status(unit, f)
+        if st != "complete":
+            missing.append((k, unit, st))
+        results.append(UnitResult(k, f, st))
+    if missing:
+        k, unit, st = missing[0]
+        raise ShowrenderError(
+            f"{renderer.out}: {len(missing)} of {len(units)} unit(s) not finished, the first unit {k + 1} "
+            f"(frames {unit[0].start}-{unit[-1].stop - 1}, cue {unit[0].segment.cue}: {st}); render the parts "
+            "again (or this command with --resume instead of --assemble)")
+    if movie is not None:
+        for unit, f in zip(units, prints):
+            movie.ensure_segment(unit, f)
+    return results
+
+
 def render_show(show: Show, opts: RenderOptions, echo: Callable[[str], None] = print) -> Summary:
-    """Render ``show`` as described in this module's docstring; returns the summary."""
-    from showrender.version import __version__
+    """Render ``show`` as described in this module's docstring; returns the summary.
+
+    The units run in this process (``opts.workers`` 1), on a local Dask cluster
+    (``workers`` N) or on ``opts.scheduler``'s cluster (``pipeline/distributed.py``);
+    ``opts.part`` renders one part of a farm's split, ``opts.assemble`` only joins."""
+    from showrender.pipeline.render_lock import RenderLock
 
     started = time.perf_counter()
+    if opts.part is not None and opts.assemble:
+        raise ShowrenderError("--part and --assemble: a part renders, --assemble joins the parts; use one")
+    if opts.part is not None and not 1 <= opts.part[0] <= opts.part[1]:
+        raise ShowrenderError(f"--part {opts.part[0]}/{opts.part[1]}: expected I/N with 1 <= I <= N")
     prep = prepare(show, opts)
     for w in prep.warnings:
         echo(f"warning: {w}")
@@ -868,9 +1094,20 @@ def render_show(show: Show, opts: RenderOptions, echo: Callable[[str], None] = p
     renderer = Renderer(prep, out, opts)
     hint = f"by default {default_out(show, 1)}/ for a full render, {default_out(show, 0.5)}/ for a draft"
     check_folder(out, renderer.settings(), hint)
-    swept = sweep_stale_temps(out)
-    if swept:
-        echo(f"removed {swept} temp file(s) an interrupted render left in {out}")
+    with RenderLock(out, opts.part, echo):
+        return _render_locked(prep, opts, out, chunks, first, last, renderer, echo, started)
+
+
+def _render_locked(prep: Prepared, opts: RenderOptions, out: Path, chunks: list[Chunk], first: int, last: int,
+                   renderer: Renderer, echo: Callable[[str], None], started: float) -> Summary:
+    from showrender.version import __version__
+
+    show = prep.show
+    whole = opts.part is None
+    if whole:  # a part leaves the sweep to the whole render: other parts' temps may be live on other hosts
+        swept = sweep_stale_temps(out)
+        if swept:
+            echo(f"removed {swept} temp file(s) an interrupted render left in {out}")
     try:
         write_folder(out, renderer.settings(), __version__)
         lines = write_cue_split(prep, out)
@@ -881,81 +1118,99 @@ def render_show(show: Show, opts: RenderOptions, echo: Callable[[str], None] = p
          f"{sum(s.kind == 'transition' for s in prep.segments)} transitions; {prep.venue.width}x{prep.venue.height}")
     for line in lines:
         echo("  " + line)
-    note = renderer.choose_march(sum(1 if c.still else c.stop - c.start for c in chunks))
-    if note:
-        echo(f"warning: {note}")
     units = plan_units(chunks)
-    prints = renderer.fingerprints(units)
-    status = [renderer.status(u, f) if opts.resume else "render" for u, f in zip(units, prints)]
-    done = [st == "complete" for st in status]
-    skipped = sum(done)
-    rendered: dict[str, int] = {}
-    for st, d in zip(status, done):
-        if not d:
-            rendered[st] = rendered.get(st, 0) + 1
-
-    def frames_of(unit):
-        return sum(c.stop - c.start for c in unit)
-
-    def images_of(unit):
-        return sum(1 if c.still else c.stop - c.start for c in unit)
-
-    images = sum(images_of(u) for u, d in zip(units, done) if not d)
-    progress = None
-    if opts.progress:
-        progress = Progress(show.name, prep.fps, last - first, sum(frames_of(u) for u, d in zip(units, done) if d),
-                            images, every_s=opts.progress_every)
+    mine = part_units(len(units), opts.part)
+    all_images = sum(unit_images(u) for u in units)
+    workers = 1 if opts.assemble or opts.scheduler else choose_workers(opts, sum(unit_images(units[k]) for k in mine))
+    here = opts.assemble or (workers == 1 and not opts.scheduler)
+    if here:
+        note = renderer.choose_march(all_images)
+        if note:
+            echo(f"warning: {note}")
     video = show.render.video
-    stream = None
+    movie = None
     if opts.video:
-        stream = Movie(prep, out, opts.codec or video.codec, video.crf, renderer.movie_caption,
-                       png_clean=not renderer.preview_caption)
-    written = 0
-    try:
-        for u, f, d in zip(units, prints, done):
-            if d:
-                if stream is not None:
-                    stream.add_from_files(u)
-                continue
-            written += renderer.render(u, stream, f, None if progress is None else progress.image)
-        movie = stream.close() if stream is not None else None
-    except BaseException:
-        if stream is not None:
-            stream.abort()
-        raise
-    finally:
-        if progress is not None:
-            progress.close()
-    extra = {"cue split": "cues.txt", "cue split (json)": "cues.json", "render settings": "render.json"}
-    if movie is not None:
-        extra["movie"] = movie.name
-    sheet = write_contact_sheet(prep, chunks, out, png_clean=not renderer.preview_caption)
-    if sheet is not None:
-        extra["contact sheet"] = sheet.name
-    by_chunk = {id(c): f for u, f in zip(units, prints) for c in u}
-    _write_json(out / "manifest.json", manifest(prep, chunks, out, extra, renderer.png, by_chunk))
-    seconds = time.perf_counter() - started
-    stills = sum(1 for c in chunks if c.still)
-    moving = sum(c.stop - c.start for c in chunks if not c.still)
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    summary = Summary(last - first, stills, moving, skipped, written, renderer.light_frames, seconds, out, movie, rss,
-                      renderer.cache_bytes / 1e6, [], rendered)
+        movie = Movie(prep, out, opts.codec or video.codec, video.crf, renderer.movie_caption,
+                      png_clean=not renderer.preview_caption)
+    if opts.part is not None:
+        echo(f"part {opts.part[0]} of {opts.part[1]}: {len(mine)} of {len(units)} unit(s), "
+             f"{sum(unit_images(units[k]) for k in mine)} of {all_images} images")
+
+    def progress(done_frames: int) -> Progress | None:
+        if not opts.progress:
+            return None
+        return Progress(show.name, prep.fps, sum(unit_frames(units[k]) for k in mine), done_frames,
+                        sum(unit_images(units[k]) for k in mine), every_s=opts.progress_every)
+
+    if opts.assemble:
+        results = assemble_check(renderer, movie, units)
+    elif here:
+        results = render_here(renderer, movie, units, mine, opts, progress)
+    else:
+        from showrender.pipeline.distributed import render_distributed
+
+        results = render_distributed(prep, renderer, movie, units, mine, opts, workers,
+                                     renderer.compile_wanted(all_images), progress, echo)
+    movie_path = sheet = None
+    if whole:
+        prints = [r.fingerprint for r in sorted(results, key=lambda r: r.index)]
+        if movie is not None:
+            movie_path = movie.join(units, prints)
+        extra = {"cue split": "cues.txt", "cue split (json)": "cues.json", "render settings": "render.json"}
+        if movie_path is not None:
+            extra["movie"] = movie_path.name
+        sheet = write_contact_sheet(prep, chunks, out, png_clean=not renderer.preview_caption)
+        if sheet is not None:
+            extra["contact sheet"] = sheet.name
+        by_chunk = {id(c): f for u, f in zip(units, prints) for c in u}
+        _write_json(out / "manifest.json", manifest(prep, chunks, out, extra, renderer.png, by_chunk))
+        if not here:
+            sweep_stale_temps(out, everyone=True)  # a killed worker's, from any host (the lock is ours)
+    return _summary(prep, opts, out, chunks, units, mine, results, renderer, movie_path, sheet, first, last,
+                    time.perf_counter() - started, echo)
+
+
+def _summary(prep: Prepared, opts: RenderOptions, out: Path, chunks: list[Chunk], units: list[list[Chunk]],
+             mine: list[int], results: list[UnitResult], renderer: Renderer, movie: Path | None,
+             sheet: Path | None, first: int, last: int, seconds: float, echo: Callable[[str], None]) -> Summary:
+    show = prep.show
+    skipped = sum(r.status == "complete" for r in results)
+    rendered: dict[str, int] = {}
+    for r in results:
+        if r.status != "complete":
+            rendered[r.status] = rendered.get(r.status, 0) + 1
+    written = sum(r.written for r in results)
+    light_frames = sum(r.light_frames for r in results)
+    cache_mb = max([r.cache_bytes for r in results] + [0]) / 1e6
+    images = sum(unit_images(units[r.index]) for r in results if r.status != "complete")
+    mine_chunks = [c for k in mine for c in units[k]]
+    stills = sum(1 for c in mine_chunks if c.still)
+    moving = sum(c.stop - c.start for c in mine_chunks if not c.still)
+    rss = max([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024] + [r.peak_rss_mb for r in results])
+    summary = Summary(sum(unit_frames(units[k]) for k in mine), stills, moving, skipped, written, light_frames,
+                      seconds, out, movie, rss, cache_mb, [], rendered)
     rate = images / seconds
     lines = [
         f"rendered {show.name}: frames {first}-{last - 1} ({timecode(first, prep.fps)}-{timecode(last - 1, prep.fps)}), "
         f"{stills} hold stills + {moving} transition frames"
+        + (f" (part {opts.part[0]} of {opts.part[1]})" if opts.part else "")
+        + (" (assembled from finished units)" if opts.assemble else "")
     ]
     if opts.resume:
         why = ", ".join(f"{n} {st}" for st, n in sorted(rendered.items()))
-        lines.append(f"  resume: {skipped} of {len(units)} unit(s) already complete (reused: every file there with "
-                     f"this render's fingerprint), {len(units) - skipped} re-rendered" + (f" ({why})" if why else ""))
+        lines.append(f"  resume: {skipped} of {len(results)} unit(s) already complete (reused: every file there with "
+                     f"this render's fingerprint), {len(results) - skipped} re-rendered" + (f" ({why})" if why else ""))
     lines += [
-        f"  {written} EXR written, {renderer.light_frames} fixture contributions computed by the kernel, "
+        f"  {written} EXR written, {light_frames} fixture contributions computed by the kernel, "
         f"{rate:.2f} images/s, {seconds:.1f} s",
-        f"  memory: peak {rss:.0f} MB resident, fixture cache {summary.cache_mb:.0f} MB",
-        f"  out: {out}/ (manifest.json" + (f", {movie.name}" if movie else "") + (", contact_sheet.png" if sheet else "")
-        + ")",
+        f"  memory: peak {rss:.0f} MB resident (per process), fixture cache {cache_mb:.0f} MB",
     ]
+    if opts.part is not None:
+        lines.append(f"  out: {out}/ (this part's frames and movie segments; the movie, contact sheet and manifest "
+                     "come with --assemble once every part is done)")
+    else:
+        lines.append(f"  out: {out}/ (manifest.json" + (f", {movie.name}" if movie else "")
+                     + (", contact_sheet.png" if sheet else "") + ")")
     summary.lines = lines
     for line in summary.lines:
         echo(line)

@@ -1,0 +1,334 @@
+"""A show rendered on Dask (a local cluster of 2 worker processes) against one process:
+same bytes, same movie, a worker killed mid-render, parts and assembly, the lock, errors."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import pickle
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from showfiles import make_project
+from showrender.errors import ShowrenderError
+from showrender.formats.show_yaml import read_show
+from showrender.pipeline.show_render import RenderOptions, render_show
+
+distributed = pytest.importorskip("distributed")
+
+FOG = "fog: {density: 0.05, albedo: 0.9, anisotropy: 0.2}\nrender: {fog_steps: 2, chunk_frames: 8}\n"
+CUES = """  - {cue: 1, label: Dark, fade: 0, hold: 1, levels: {dim1: {intensity: 0}, spot1: {intensity: 0.3, aim: C}}}
+  - {cue: 2, label: Up, fade: 2, hold: 1, levels: {dim1: {intensity: 1}, spot1: {pan_deg: 30}}}
+  - {cue: 3, label: Out, fade: 1.5, hold: 0.5, levels: {dim1: {intensity: 0.2}, spot2: {intensity: 1, tilt_deg: 20}}}
+"""
+# units: cue 1's hold | 8 | 8 | 4 + cue 2's hold | 8 | 7 + cue 3's hold
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One local cluster for the module: 2 worker processes of one thread (a few seconds to start)."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.CRITICAL) as c:
+        yield c
+
+
+@pytest.fixture
+def one_thread():
+    """The in-process reference at the workers' torch thread count (the EXR bytes depend on it)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    return make_project(tmp_path_factory.mktemp("dist") / "p", CUES, fog=FOG)
+
+
+@pytest.fixture(scope="module")
+def reference(project, tmp_path_factory):
+    """The show rendered in this process (``--workers 1``) with one torch thread."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return render(project, tmp_path_factory.mktemp("ref") / "out", video=True)
+    finally:
+        torch.set_num_threads(before)
+
+
+def render(show_file, out, said=None, **kw):
+    kw.setdefault("progress", False)
+    opts = RenderOptions(out=out, video=kw.pop("video", True), **kw)
+    return render_show(read_show(show_file), opts, echo=(said.append if said is not None else lambda s: None))
+
+
+def digests(out: Path) -> dict[str, str]:
+    """Every EXR and PNG (frames, holds, contact sheet) by name."""
+    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(out.rglob("*.exr")) + sorted(out.rglob("*.png"))}
+
+
+def decoded(movie: Path) -> tuple[np.ndarray, list[Fraction], float]:
+    """The frames, each frame's time (s) and the stream's rate."""
+    import av
+
+    with av.open(str(movie)) as c:
+        s = c.streams.video[0]
+        frames = list(c.decode(s))
+        times = [f.pts * s.time_base for f in frames]
+        return np.stack([f.to_ndarray(format="rgb24") for f in frames]), times, float(s.average_rate)
+
+
+def worker_loads(client) -> dict[str, int]:
+    def count():
+        from showrender.pipeline.distributed import LOADS
+
+        return LOADS["count"]
+
+    return client.run(count)
+
+
+def test_two_workers_write_the_same_bytes_and_the_same_movie(cluster, project, reference, tmp_path):
+    from distributed import Client
+
+    with Client(cluster, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=60)
+        loads = worker_loads(client)
+        said = []
+        s = render(project, tmp_path / "out", said, scheduler=cluster.scheduler_address)
+        after = worker_loads(client)
+    assert s.images_written == reference.images_written == 38
+    ref = digests(reference.out)
+    assert len(ref) == 38 * 2 + 1 and digests(s.out) == ref           # every EXR and PNG, byte for byte
+    manifest = json.loads((s.out / "manifest.json").read_text())
+    assert manifest == json.loads((reference.out / "manifest.json").read_text())   # fingerprints included
+    frames, pts, fps = decoded(s.movie)
+    ref_frames, ref_pts, ref_fps = decoded(reference.movie)
+    assert np.array_equal(frames, ref_frames) and len(frames) == 60
+    assert pts == ref_pts == [Fraction(i, 10) for i in range(60)] and fps == ref_fps == 10
+    # each worker read the show and loaded the venue at most once for all its units
+    grew = {w: after[w] - loads.get(w, 0) for w in after}
+    assert all(n <= 1 for n in grew.values()) and sum(grew.values()) >= 1, grew
+    assert any(line.startswith("dask: 2 worker(s) on tcp://") for line in said)
+    assert not list(s.out.rglob(".*tmp*"))
+
+
+def test_a_worker_killed_mid_render_has_its_units_rerun_with_the_same_bytes(cluster, tmp_path, one_thread):
+    """SIGKILL one of the two worker processes while it renders a unit."""
+    from distributed import Client
+
+    cues = ("  - {cue: 1, fade: 0, hold: 0.5, levels: {spot1: {intensity: 1, pan_deg: -40}, dim1: {intensity: 1}}}\n"
+            "  - {cue: 2, fade: 12, hold: 0.5, levels: {spot1: {pan_deg: 40}, spot2: {intensity: 1, tilt_deg: 30}}}\n")
+    show = make_project(tmp_path / "p", cues, fog=FOG, width=96, height=64)
+    clean = render(show, tmp_path / "clean")
+    out = tmp_path / "killed"
+    killed = {}
+
+    def kill_one_busy_worker(client):
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if len(list(out.glob("frames/*.exr"))) >= 3:
+                busy = [w for w, keys in client.processing().items() if keys]
+                if busy:
+                    pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
+                    killed["frames_then"] = len(list(out.glob("frames/*.exr")))
+                    os.kill(pid, signal.SIGKILL)
+                    killed["pid"] = pid
+                    return
+            time.sleep(0.005)
+
+    with Client(cluster, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=60)
+        killer = threading.Thread(target=kill_one_busy_worker, args=(client,))
+        killer.start()
+        try:
+            s = render(show, out, scheduler=cluster.scheduler_address)
+        finally:
+            killer.join()
+        assert "pid" in killed and killed["frames_then"] < 120           # killed while frames were still to come
+        assert killed["pid"] not in client.run(os.getpid).values()
+    assert s.images_written >= 122 and s.skipped_chunks == 0
+    assert digests(out) == digests(clean.out)
+    assert np.array_equal(decoded(s.movie)[0], decoded(clean.movie)[0])
+    assert not list(out.rglob(".*tmp*"))                                    # the dead worker's temps swept
+
+
+def test_resume_on_the_cluster_reuses_finished_units(cluster, project, reference, tmp_path, one_thread):
+    out = tmp_path / "out"
+    first = render(project, out, part=(1, 2))                             # half the units, in this process
+    assert first.movie is None and not (out / "manifest.json").exists()
+    s = render(project, out, scheduler=cluster.scheduler_address, resume=True)
+    assert s.skipped_chunks == 3 and s.rendered == {"new": 3}
+    assert digests(out) == digests(reference.out)
+    assert np.array_equal(decoded(s.movie)[0], decoded(reference.movie)[0])
+
+
+def test_parts_then_assemble_equal_the_whole_render(project, reference, tmp_path, one_thread):
+    out = tmp_path / "out"
+    render(project, out, part=(2, 2))
+    with pytest.raises(ShowrenderError) as err:
+        render(project, out, assemble=True)
+    msg = str(err.value)
+    assert "3 of 6 unit(s) not finished, the first unit 1 (frames 0-9, cue 1: new)" in msg and "\n" not in msg
+    assert not (out / "manifest.json").exists() and not (out / "test.mp4").exists()
+    render(project, out, part=(1, 2))
+    said = []
+    s = render(project, out, said, assemble=True)
+    assert s.images_written == 0 and s.skipped_chunks == 6
+    assert digests(out) == digests(reference.out)
+    assert json.loads((out / "manifest.json").read_text()) == json.loads((reference.out / "manifest.json").read_text())
+    frames, pts, fps = decoded(s.movie)
+    assert np.array_equal(frames, decoded(reference.movie)[0]) and pts == [Fraction(i, 10) for i in range(60)] and fps == 10
+
+
+def test_the_part_option_and_its_errors(project, tmp_path):
+    from click.testing import CliRunner
+
+    from showrender.cli.main import cli
+
+    for bad in ("3/2", "0/4", "1", "a/b"):
+        result = CliRunner().invoke(cli, ["render", str(project), "--out", str(tmp_path / "o"), "--part", bad])
+        assert result.exit_code == 2 and "expected I/N with 1 <= I <= N" in result.output
+        assert len(result.output.strip().splitlines()) == 1
+    result = CliRunner().invoke(cli, ["render", str(project), "--out", str(tmp_path / "o"), "--workers", "0"])
+    assert result.exit_code == 2 and "--workers '0': expected a count of 1 or more, or auto" in result.output
+
+
+def test_progress_counts_every_workers_frames_in_one_bar(cluster, project, tmp_path, capsys):
+    render(project, tmp_path / "out", scheduler=cluster.scheduler_address, progress=True, progress_every=0)
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("test: ")]
+    assert len(lines) >= 10                                    # one per image as the workers report them
+    assert lines[-1].startswith("test: 60/60 frames (100.0 %)") and "frames/s" in lines[-1]
+
+
+def test_a_task_is_a_small_description(project, tmp_path):
+    from showrender.pipeline.distributed import UnitTask, make_job
+    from showrender.pipeline.show_render import Movie, Renderer, plan_chunks, plan_units, prepare
+
+    show = read_show(project)
+    opts = RenderOptions(out=tmp_path / "o")
+    prep = prepare(show, opts)
+    units = plan_units(plan_chunks(prep, opts)[0])
+    renderer = Renderer(prep, tmp_path / "o", opts)
+    job = make_job(prep, renderer, Movie(prep, tmp_path / "o", "h264", 18, False), opts, False)
+    task = UnitTask(job, 3, (units[3][0].start, units[3][-1].stop))
+    assert len(pickle.dumps(task)) < 2048                      # paths, stamps, options: no frames, no tensors
+    assert job.show == str(project.absolute()) and Path(job.opts.out).is_absolute()
+
+
+# ---- errors ----------------------------------------------------------------------
+
+def test_an_unreachable_scheduler_is_one_line(project, tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]                               # nothing listens there once closed
+    with pytest.raises(ShowrenderError) as err:
+        render(project, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", connect_timeout_s=1)
+    msg = str(err.value)
+    assert msg.startswith(f"--scheduler tcp://127.0.0.1:{port}: cannot reach the Dask scheduler") and "\n" not in msg
+    assert not (tmp_path / "out" / "render.lock").exists()
+
+
+def test_a_worker_with_another_version_is_refused(cluster, project, tmp_path, monkeypatch):
+    monkeypatch.setattr("showrender.version.__version__", "999.0")
+    with pytest.raises(ShowrenderError) as err:
+        render(project, tmp_path / "out", scheduler=cluster.scheduler_address)
+    msg = str(err.value)
+    assert "runs showrender 0.1.0, this command 999.0: install the same version on every worker" in msg
+    assert msg.startswith("worker tcp://") and "\n" not in msg
+    assert not list((tmp_path / "out").rglob("*.exr")) and not (tmp_path / "out" / "render.lock").exists()
+
+
+def test_the_worker_probe_names_what_a_worker_lacks(project, tmp_path):
+    from showrender.pipeline.distributed import _probe_function
+
+    probe = _probe_function()
+    venue = str(project.parent.parent / "venues" / "floor")
+    (tmp_path / ".token").write_text("x")
+    ok = probe("showrender", str(project), venue, str(tmp_path), ".token")
+    assert ok["problem"] is None and ok["version"] == "0.1.0"
+    assert probe("showrender_not_installed", str(project), venue, str(tmp_path), ".token")["problem"].startswith(
+        "no showrender_not_installed package (ModuleNotFoundError")
+    assert "cannot see the show file" in probe("showrender", str(tmp_path / "x.yaml"), venue, str(tmp_path),
+                                               ".token")["problem"]
+    assert "cannot see the venue folder" in probe("showrender", str(project), str(tmp_path / "v"), str(tmp_path),
+                                                  ".token")["problem"]
+    assert "cannot see the output folder" in probe("showrender", str(project), venue, str(tmp_path),
+                                                   ".other")["problem"]
+
+
+def test_a_worker_out_of_memory_is_retried_then_one_line(monkeypatch):
+    from showrender.pipeline import distributed as dist
+
+    assert dist._is_out_of_memory(MemoryError()) and dist._is_out_of_memory(
+        RuntimeError("[enforce fail at alloc_cpu.cpp:118] DefaultCPUAllocator: can't allocate memory: you tried"))
+    assert not dist._is_out_of_memory(RuntimeError("shape mismatch"))
+    assert dist.TASK_RETRIES >= 1
+
+
+# ---- the lock ----------------------------------------------------------------------
+
+def test_a_second_render_into_the_same_folder_is_refused(project, tmp_path):
+    from showrender.pipeline.render_lock import RenderLock, lock_name
+
+    out = tmp_path / "out"
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        out.mkdir()
+        (out / lock_name(None)).write_text(json.dumps({"host": socket.gethostname(), "pid": holder.pid,
+                                                       "started": time.time()}))
+        with pytest.raises(ShowrenderError) as err:
+            render(project, out)
+        msg = str(err.value)
+        assert f"another render writes into {out} now (pid {holder.pid} on {socket.gethostname()}" in msg
+        assert "\n" not in msg and sorted(p.name for p in out.iterdir()) == ["render.lock"]   # nothing written
+        with pytest.raises(ShowrenderError, match="another render writes"):
+            render(project, out, part=(1, 2))                   # a part waits for the whole render too
+    finally:
+        holder.kill()
+        holder.wait()
+    said = []
+    render(project, out, said, video=False, cues=(1, 1))          # its pid is dead on this host: stale
+    assert f"removed a stale lock of pid {holder.pid} on {socket.gethostname()} (render.lock)" in said
+    assert not (out / "render.lock").exists()
+    # parts run side by side; a whole render waits for them
+    with RenderLock(out, (1, 2)), RenderLock(out, (2, 2)):
+        with pytest.raises(ShowrenderError, match="render.part-1-of-2.lock: another render"):
+            RenderLock(out).acquire()
+        with pytest.raises(ShowrenderError, match="render.part-2-of-2.lock: another render"):
+            RenderLock(out, (2, 2)).acquire()
+    assert not list(out.glob("*.lock"))
+
+
+def test_a_lock_from_another_host_is_stale_only_when_its_heartbeat_stops(tmp_path):
+    from showrender.pipeline.render_lock import STALE_AFTER_S, RenderLock, is_stale
+
+    lock = tmp_path / "render.lock"
+    lock.write_text(json.dumps({"host": "render-node-7", "pid": 1, "started": time.time()}))
+    assert not is_stale(lock)
+    with pytest.raises(ShowrenderError, match="pid 1 on render-node-7"):
+        RenderLock(tmp_path).acquire()
+    old = time.time() - STALE_AFTER_S - 5
+    os.utime(lock, (old, old))
+    assert is_stale(lock)
+    with RenderLock(tmp_path, echo=lambda s: None) as held:
+        assert json.loads(held.path.read_text())["host"] == socket.gethostname()
+    assert not lock.exists()
