@@ -22,12 +22,23 @@ Measured in one run (the machine is shared: compare ratios, not absolutes):
 The 2-hour figure extrapolates the excerpt's composition (40 % fades, a
 cue every 5 s) to 216,000 frames at 30 fps.
 
+``--workers N`` measures the scale-out instead (:func:`bench_workers`): the
+same excerpt written to disk as a venue folder and a show file and rendered
+by ``render_show`` itself (files, previews, movie segments and the join) in
+one run, three ways: one process with torch's default threads (today's
+default), one process with one thread, and a local Dask cluster of N
+one-thread worker processes; then the machinery's cost: per-unit scheduling
+overhead, bytes sent per task, and joining a 2-hour movie from segments.
+The load average and CPU seconds are printed beside each figure.
+
     python bench/bench_show.py [--width 1280 --height 720 --steps 8 --device cpu]
+    python bench/bench_show.py --workers 2
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import resource
 import sys
@@ -164,7 +175,12 @@ def main() -> None:
     ap.add_argument("--compile", action="store_true", help="fuse the fog march with torch.compile")
     ap.add_argument("--motion-samples", type=int, default=1, help="motion blur samples in the with-files pass")
     ap.add_argument("--skip-ratio", action="store_true", help="leave out the 1-of-96 measurement")
+    ap.add_argument("--workers", type=int, default=0,
+                    help="measure the render on a local Dask cluster of N one-thread workers instead (bench_workers)")
     args = ap.parse_args()
+    if args.workers:
+        bench_workers(args)
+        return
     device = torch.device(args.device)
     dtype = resolve_dtype(args.cache_dtype, device)
     print(f"machine: {platform.machine()}, {torch.get_num_threads()} torch threads, {platform.processor() or '?'}; "
@@ -274,6 +290,156 @@ def main() -> None:
           f"({cache.bytes_held / 1e6 * 1280 * 720 / (rw * rh):.0f} MB at 1280x720)")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak resident memory of this run: {rss:.0f} MB")
+
+
+def write_project(root: Path, venue: Venue, show: Show) -> Path:
+    """``venue`` as a venue folder and ``show`` as a show file under ``root``; returns the show file.
+    (What a worker process loads: the distributed render takes paths, not objects.)"""
+    import yaml
+
+    from showrender.formats.exr import write_exr
+    from showrender.formats.venue_json import write_venue_json
+
+    vdir = root / "venues" / venue.spec.name
+    rgba = np.concatenate([venue.positions.numpy(), venue.hit.numpy()[..., None].astype(np.float32)], axis=2)
+    write_exr(vdir / "position.exr", rgba.astype(np.float32), half=False, channels="RGBA")
+    lights = []
+    for light, img in zip(venue.spec.lights, venue.passes.numpy()):
+        write_exr(vdir / "lights" / f"{light.id}.exr", img.astype(np.float32), half=True)
+        lights.append({"id": light.id, "position": list(light.position), "pass": f"lights/{light.id}.exr",
+                       "pass_intensity": light.pass_intensity})
+    gobos = {}
+    for name, img in venue.gobo_images.items():
+        write_exr(vdir / "gobos" / f"{name}.exr", np.repeat(img.numpy(), 3, axis=2), half=False)
+        gobos[name] = f"gobos/{name}.exr"
+    cam = venue.spec.camera
+    write_venue_json(vdir, venue.spec.name, {"position": cam.position, "look_at": cam.look_at, "up": cam.up,
+                                             "fov_deg": cam.fov_deg, "fov_axis": cam.fov_axis, "width": cam.width,
+                                             "height": cam.height}, lights, [], gobos, venue.spec.fog_far_m)
+
+    def levels(lv):
+        doc = {"intensity": lv.intensity, "aim": None if lv.aim is None else list(lv.aim),
+               "color": None if lv.color is None else list(lv.color), "zoom_deg": lv.zoom_deg, "gobo": lv.gobo}
+        return {k: v for k, v in doc.items() if v is not None}
+
+    doc = {"showrender": 1, "name": show.name, "venue": f"../venues/{venue.spec.name}", "fps": show.fps,
+           "fog": {"density": show.fog.density, "albedo": show.fog.albedo, "anisotropy": show.fog.anisotropy},
+           "render": {"fog_steps": show.render.fog_steps},
+           "patch": [{"fixture": fx.id, "profile": fx.profile, "mode": fx.mode, "universe": fx.universe,
+                      "address": fx.address, "light": fx.light} for fx in show.patch],
+           "cues": [{"cue": int(c.number) if c.number == int(c.number) else c.number, "label": c.label, "up": c.up, "down": c.down, "move": c.move, "hold": c.hold,
+                     "levels": {fid: levels(lv) for fid, lv in c.levels.items()}} for c in show.cues]}
+    path = root / "cues" / "bench.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def _load() -> str:
+    return "load %.1f %.1f %.1f" % os.getloadavg()
+
+
+def _noop(task) -> int:
+    return task.index
+
+
+def _worker_cpu() -> float:
+    import resource as res
+
+    r = res.getrusage(res.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def bench_workers(args) -> None:
+    """The scale-out figures (see the module docstring), in one run."""
+    import logging
+    import pickle
+
+    from distributed import Client, LocalCluster
+
+    from showrender.formats.show_yaml import read_show
+    from showrender.formats.video import join_segments
+    from showrender.pipeline.distributed import UnitTask, make_job
+    from showrender.pipeline.show_render import Movie, Renderer, RenderOptions, plan_chunks, plan_units, \
+        prepare, render_show
+
+    venue = make_venue(args.width, args.height, args.fixtures)
+    show = make_show(venue, args.fixtures, moving=args.moving)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        show_file = write_project(tmp / "project", venue, show)
+        loaded = read_show(show_file)
+        frames = None
+        print(f"excerpt written to disk: {show_file} ({args.width}x{args.height}, {args.fixtures} fixtures, fog "
+              f"{args.steps} steps, torch.compile {'on' if args.compile else 'off'}); {_load()}")
+
+        def timed(name, opts, cpu):
+            before_load, c0, t0 = _load(), cpu(), time.perf_counter()
+            s = render_show(loaded, opts, echo=lambda line: None)
+            wall, used = time.perf_counter() - t0, cpu() - c0
+            hours = wall * SHOW_FRAMES / s.frames / 3600
+            print(f"{name}: {s.frames} frames ({s.stills + s.transition_frames} images) in {wall:.1f} s wall, "
+                  f"{used:.1f} CPU s; 2-hour show {hours:.2f} h; {before_load} before, {_load()} after")
+            return s, wall
+
+        base = dict(fog_steps=args.steps, progress=False, compile=args.compile, motion_samples=args.motion_samples)
+        process_cpu = time.process_time
+        default_threads = torch.get_num_threads()
+        _, t_default = timed(f"1 process, {default_threads} torch threads (today's default)",
+                             RenderOptions(out=tmp / "r1", workers=1, **base), process_cpu)
+        torch.set_num_threads(1)
+        _, t_one = timed("1 process, 1 torch thread", RenderOptions(out=tmp / "r2", workers=1, **base), process_cpu)
+        torch.set_num_threads(default_threads)
+
+        t0 = time.perf_counter()
+        with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                          silence_logs=logging.ERROR) as cluster, Client(cluster, set_as_default=False) as client:
+            client.run(lambda: __import__("torch").get_num_threads())  # the workers have imported torch
+            t_start = time.perf_counter() - t0
+            print(f"local cluster of {args.workers} workers started (torch imported) in {t_start:.1f} s; {_load()}")
+
+            def cluster_cpu():
+                return sum(client.run(_worker_cpu).values()) + time.process_time()
+
+            dist = dict(scheduler=cluster.scheduler_address, **base)
+            timed(f"{args.workers} workers, warm-up (each worker's first show load; not a figure)",
+                  RenderOptions(out=tmp / "warm", end_s=0.5, **dist), cluster_cpu)
+            s, t_dist = timed(f"{args.workers} one-thread worker processes",
+                              RenderOptions(out=tmp / "r3", **dist), cluster_cpu)
+            print(f"speed-up: {t_default / t_dist:.2f}x against today's default, {t_one / t_dist:.2f}x against one "
+                  f"process on one thread (target 1.7x against the default)")
+
+            # the machinery: a task's bytes and the per-unit scheduling round trip
+            opts = RenderOptions(out=tmp / "r3", **base)
+            prep = prepare(loaded, opts)
+            units = plan_units(plan_chunks(prep, opts)[0])
+            renderer = Renderer(prep, tmp / "r3", opts)
+            job = make_job(prep, renderer, Movie(prep, tmp / "r3", "h264", 18, False), opts, False)
+            task = UnitTask(job, 0, (units[0][0].start, units[0][-1].stop))
+            from distributed.protocol import serialize_bytes
+
+            print(f"bytes per task: {len(pickle.dumps(task))} pickled ({len(serialize_bytes(task))} as Dask "
+                  f"serialises it), for a unit of {units[0][-1].stop - units[0][0].start} frames")
+            n = 400
+            t0, c0 = time.perf_counter(), time.process_time()
+            client.gather(client.map(_noop, [UnitTask(job, k, task.frames) for k in range(n)], pure=False))
+            per = (time.perf_counter() - t0) / n
+            print(f"scheduling overhead: {per * 1000:.1f} ms per unit ({n} no-op tasks with a unit's description, "
+                  f"client CPU {(time.process_time() - c0) / n * 1000:.1f} ms each); {_load()}")
+            segments = sorted((s.out / "segments").glob("*.mp4"))
+
+        # joining a 2-hour movie: this excerpt's segments over and over, 216,000 frames
+        from showrender.pipeline.show_render import unit_frames
+
+        pieces = [(p, unit_frames(u)) for p, u in zip(segments, units)]
+        per_excerpt = sum(f for _, f in pieces)
+        reps = SHOW_FRAMES // per_excerpt
+        t0, c0 = time.perf_counter(), time.process_time()
+        movie = join_segments(pieces * reps, tmp / "two-hours.mp4", FPS)
+        wall = time.perf_counter() - t0
+        print(f"join: {len(pieces) * reps} segments, {per_excerpt * reps} frames ({per_excerpt * reps / FPS / 3600:.2f} "
+              f"h) into {movie.stat().st_size / 1e6:.0f} MB in {wall:.1f} s wall, {time.process_time() - c0:.1f} "
+              f"CPU s; {_load()}")
 
 
 if __name__ == "__main__":
