@@ -350,6 +350,18 @@ def _worker_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def _warm(show_file: str) -> float:
+    """On a worker: import what a unit needs and read the show once (the first task's
+    one-off cost, kept out of the figure); returns its seconds."""
+    t0 = time.perf_counter()
+    from showrender.formats.show_yaml import read_show
+    from showrender.pipeline import distributed  # noqa: F401 - the import is the point
+    from showrender.pipeline.show_render import RenderOptions, prepare
+
+    prepare(read_show(Path(show_file)), RenderOptions())
+    return time.perf_counter() - t0
+
+
 def bench_workers(args) -> None:
     """The scale-out figures (see the module docstring), in one run."""
     import logging
@@ -398,14 +410,22 @@ def bench_workers(args) -> None:
             t_start = time.perf_counter() - t0
             print(f"local cluster of {args.workers} workers started (torch imported) in {t_start:.1f} s; {_load()}")
 
+            warm = client.run(_warm, str(show_file))
+            print(f"warm-up on each worker (imports, the show read and prepared once; not in the figures): "
+                  + ", ".join(f"{v:.1f} s" for v in warm.values()))
+            cpu_parts = {}
+
             def cluster_cpu():
-                return sum(client.run(_worker_cpu).values()) + time.process_time()
+                workers_cpu, client_cpu = sum(client.run(_worker_cpu).values()), time.process_time()
+                before = cpu_parts.setdefault("before", (workers_cpu, client_cpu))
+                cpu_parts["spent"] = (workers_cpu - before[0], client_cpu - before[1])
+                return workers_cpu + client_cpu
 
             dist = dict(scheduler=cluster.scheduler_address, **base)
-            timed(f"{args.workers} workers, warm-up (each worker's first show load; not a figure)",
-                  RenderOptions(out=tmp / "warm", end_s=0.5, **dist), cluster_cpu)
-            s, t_dist = timed(f"{args.workers} one-thread worker processes",
+            s, t_dist = timed(f"{args.workers} one-thread worker processes (each loads the venue once: in the figure)",
                               RenderOptions(out=tmp / "r3", **dist), cluster_cpu)
+            print(f"  of its CPU seconds: workers {cpu_parts['spent'][0]:.1f} s, this process (client, scheduler, "
+                  f"join, contact sheet) {cpu_parts['spent'][1]:.1f} s")
             print(f"speed-up: {t_default / t_dist:.2f}x against today's default, {t_one / t_dist:.2f}x against one "
                   f"process on one thread (target 1.7x against the default)")
 
@@ -427,6 +447,9 @@ def bench_workers(args) -> None:
             print(f"scheduling overhead: {per * 1000:.1f} ms per unit ({n} no-op tasks with a unit's description, "
                   f"client CPU {(time.process_time() - c0) / n * 1000:.1f} ms each); {_load()}")
             segments = sorted((s.out / "segments").glob("*.mp4"))
+            written = sum(p.stat().st_size for sub in ("frames", "holds") for p in (s.out / sub).iterdir())
+            print(f"bytes written per image (EXR + PNG preview): {written / (s.stills + s.transition_frames) / 1e6:.2f}"
+                  f" MB; movie segments {sum(p.stat().st_size for p in segments) / s.frames / 1e3:.1f} kB per frame")
 
         # joining a 2-hour movie: this excerpt's segments over and over, 216,000 frames
         from showrender.pipeline.show_render import unit_frames

@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Callable
 
 from showrender.errors import ShowrenderError
+from showrender.pipeline.playback import TimelineSampler, open_timeline
 from showrender.pipeline.provenance import file_stamp, venue_stamp
 from showrender.pipeline.show_render import (
     Chunk, Movie, Prepared, Progress, Renderer, RenderOptions, UnitResult, plan_chunks, plan_units, prepare,
@@ -99,6 +100,16 @@ class _Context:
         chunks, _, _ = plan_chunks(self.prep, job.opts)
         self.units = plan_units(chunks)
         self.renderer = Renderer(self.prep, job.opts.out, job.opts)
+        # the fingerprint reads the unit's DMX once before the render reads it again; a
+        # streamed recording only goes forward (back means from the start), so the
+        # fingerprints get a reader of their own and each stays in time order
+        self.fingerprinter = self.renderer
+        if isinstance(self.prep.source, TimelineSampler):
+            from dataclasses import replace
+
+            sampler = TimelineSampler(open_timeline(show.timeline), self.prep.source.universes)
+            self.fingerprinter = Renderer(replace(self.prep, state_at=sampler.state_at, source=sampler),
+                                          job.opts.out, job.opts)
         self.warnings: tuple[str, ...] = ()
         if job.compiled:
             from dataclasses import replace
@@ -169,7 +180,7 @@ def _render_unit(ctx: _Context, task: UnitTask) -> UnitResult:
 
     job, renderer, unit = task.job, ctx.renderer, ctx.units[task.index]
     worker = get_worker()
-    fingerprint = renderer.fingerprints([unit])[0]
+    fingerprint = ctx.fingerprinter.fingerprints([unit])[0]
     status = renderer.status(unit, fingerprint) if job.opts.resume else "render"
     done = {"images": 0, "frames": 0}
 

@@ -181,6 +181,30 @@ def test_resume_on_the_cluster_reuses_finished_units(cluster, project, reference
     assert np.array_equal(decoded(s.movie)[0], decoded(reference.movie)[0])
 
 
+def test_a_recorded_show_renders_on_the_cluster_as_in_one_process(cluster, project, tmp_path, one_thread):
+    """A .showrec is streamed forward only: each worker reads it for its units in time order."""
+    from showrender.formats.showrec import ShowrecWriter
+    from showrender.formats.venue_json import read_venue_json
+    from showrender.model.timeline import Frame
+    from showrender.pipeline.playback import DmxShow, fixture_models
+
+    programmed = read_show(project)
+    spec = read_venue_json(programmed.venue)
+    dmx = DmxShow(programmed, fixture_models(programmed, {l.id: l.position for l in spec.lights}))
+    rec = tmp_path / "r" / "recordings" / "take.showrec"
+    rec.parent.mkdir(parents=True)
+    with ShowrecWriter(rec, flush_interval_s=None, block_span_us=300_000) as w:
+        for i in range(int(dmx.end_s * 40) + 1):                   # the cue list played at 40 Hz
+            w.add_frame(Frame(i * 25_000, 1, dmx.state_at(i / 40)[1], source="test"))
+    fog = FOG.replace("chunk_frames: 8}", "chunk_frames: 8, min_hold_s: 0.5}")
+    show = make_project(tmp_path / "r", "", fog=fog, extra="timeline: ../recordings/take.showrec\n")
+    here = render(show, tmp_path / "here")
+    there = render(show, tmp_path / "there", scheduler=cluster.scheduler_address)
+    assert here.images_written == there.images_written > 10 and here.stills >= 2
+    assert digests(there.out) == digests(here.out)
+    assert np.array_equal(decoded(there.movie)[0], decoded(here.movie)[0])
+
+
 def test_parts_then_assemble_equal_the_whole_render(project, reference, tmp_path, one_thread):
     out = tmp_path / "out"
     render(project, out, part=(2, 2))
