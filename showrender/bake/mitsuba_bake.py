@@ -24,7 +24,6 @@ Conventions measured with Mitsuba 3.9.1 (docs/baking.md has the numbers):
 
 from __future__ import annotations
 
-import json
 import math
 import shutil
 from dataclasses import dataclass
@@ -35,7 +34,7 @@ import numpy as np
 
 from showrender.bake.images import write_exr, write_png
 from showrender.errors import FormatError, ShowrenderError
-from showrender.formats.atomic import write_text_atomic
+from showrender.formats.venue_json import write_venue_json
 
 VARIANT = "scalar_rgb"
 
@@ -328,6 +327,18 @@ def _load(scene: Mapping[str, Any], sensor: Mapping[str, Any], integrator: Mappi
         raise ShowrenderError(f"Mitsuba could not load the scene: {first}") from err
 
 
+def load_shapes(scene: Mapping[str, Any]):
+    """Load a scene dict of shapes and BSDFs alone (no sensor, integrator or light): for ray casting."""
+    check_scene(scene)
+    mi = mitsuba()
+    try:
+        return mi.load_dict({"type": "scene", **{k: v for k, v in scene.items() if k != "type"}}, optimize=False)
+    except Exception as err:  # Mitsuba raises RuntimeError with its own long text
+        text = str(err).strip()
+        first = text.splitlines()[0][:300] if text else type(err).__name__
+        raise ShowrenderError(f"Mitsuba could not load the scene: {first}") from err
+
+
 def render(scene: Mapping[str, Any], camera: Mapping[str, Any], integrator: Mapping[str, Any],
            extra: Mapping[str, Any] | None = None, spp: int | None = None,
            sensor_medium: Mapping[str, Any] | None = None, seed: int = 0) -> np.ndarray:
@@ -371,6 +382,171 @@ def render_light_pass(scene: Mapping[str, Any], camera: Mapping[str, Any], posit
                   {"bake_light": point_emitter(position, intensity)}, spp=spp)[:, :, :3]
 
 
+# --------------------------------------------------------------------------- distance maps
+
+# Rays of a distance map start this far out from the light (metres), so the
+# fixture's own lens, yoke and body within a few centimetres of its lens
+# position do not cast a shadow over everything (docs/baking.md).
+DISTANCE_NEAR_M = 0.05
+DISTANCE_HEIGHT = 1024  # default rows (2048 x 1024: 0.18 degrees per texel at the equator)
+DISTANCE_BANDS = 16     # progress steps per map (plus one for the edge refinement)
+DISTANCE_SUPERSAMPLE = 2  # rays per axis in a texel at depth edges
+# A texel is at a depth edge when the distances in its 3 x 3 neighbourhood
+# span more than this fraction (or some rays escape and some hit).
+DISTANCE_EDGE = 0.05
+
+
+def distance_map_steps(height: int, supersample: int = DISTANCE_SUPERSAMPLE) -> int:
+    """How many times :func:`render_distance_map` calls ``on_band`` (for a progress bar)."""
+    return min(DISTANCE_BANDS, height) + (1 if supersample > 1 else 0)
+
+
+def render_distance_map(scene, position: Sequence[float], height: int = DISTANCE_HEIGHT,
+                        supersample: int = DISTANCE_SUPERSAMPLE, adaptive: bool = True,
+                        near_m: float = DISTANCE_NEAR_M, on_band=None) -> np.ndarray:
+    """The lat-long distance map around ``position`` (FORMATS.md ``lights[].shadow``).
+
+    ``scene``: a loaded Mitsuba scene (``mi.load_dict``/``load_file``; only
+    its shapes matter, emitters and sensors are ignored), any variant: a
+    scalar variant casts one ray at a time, a vectorised one (``llvm_*``,
+    ``cuda_*``) all rays of a band at once. ``position``: world metres.
+
+    Returns float32 ``(height, 2 * height)``: texel ``(j, i)`` holds the
+    distance in metres from ``position`` to the first surface along the
+    direction :func:`showrender.kernel.shadow.texel_directions` gives that
+    texel, ``+inf`` where the ray escapes. Surfaces nearer than ``near_m``
+    are ignored (those rays are cast again from ``near_m`` out), so the
+    fixture's own body around its lens does not shadow everything.
+
+    Aliasing: one ray goes through each texel centre. Where the distances
+    around a texel span more than ``DISTANCE_EDGE`` (a silhouette, a thin
+    stand, a truss chord) ``supersample x supersample`` more rays go through
+    it (the centres of a ``supersample``-times finer map of the same layout,
+    so they lie inside the texel) and the texel keeps the **minimum**: it is
+    as near as the nearest surface in its footprint, so an occluder thinner
+    than a texel still shadows (an average of depths would put a surface in
+    mid-air). ``adaptive=False`` supersamples every texel (slower; the same
+    answer at edges). ``supersample=1``: texel centres only.
+    ``on_band()`` is called :func:`distance_map_steps` times as it goes.
+    """
+    import torch
+
+    from showrender.kernel.shadow import texel_directions
+
+    for name, value in (("height", height), ("supersample", supersample)):
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise ShowrenderError(f"distance map {name} must be a positive integer, found {value!r}")
+    if not near_m >= 0:
+        raise ShowrenderError(f"distance map near_m must be >= 0, found {near_m!r}")
+    origin = np.asarray(_vec3(position, "position"), np.float64)
+    import mitsuba as mi  # the scene's own variant, whatever it is: never switched here
+
+    cast = _cast_scalar if mi.variant().startswith("scalar") else _cast_vectorised
+    width = 2 * height
+
+    # Texel centres, band by band.
+    centres = texel_directions(height, width, dtype=torch.float32).numpy()
+    t = np.empty((height, width), np.float32)
+    edges = np.linspace(0, height, min(DISTANCE_BANDS, height) + 1).astype(int)
+    for top, bottom in zip(edges[:-1], edges[1:]):
+        d = centres[top:bottom].reshape(-1, 3).astype(np.float64)
+        t[top:bottom] = cast(scene, origin, d, near_m).reshape(bottom - top, width)
+        if on_band is not None:
+            on_band()
+    del centres
+    if supersample == 1:
+        return t
+
+    # Edge texels: s x s rays on the finer grid (fine row s j + a lies inside row j), minimum kept.
+    s = supersample
+    rows, cols = np.nonzero(depth_edges(t) if adaptive else np.ones(t.shape, bool))
+    if rows.size:
+        fine = texel_directions(s * height, s * width, dtype=torch.float32).numpy()
+        k = np.arange(s)
+        sub = fine[(s * rows)[:, None, None] + k[None, :, None], (s * cols)[:, None, None] + k[None, None, :]]
+        del fine
+        found = cast(scene, origin, sub.reshape(-1, 3).astype(np.float64), near_m).reshape(rows.size, s * s)
+        t[rows, cols] = np.minimum(t[rows, cols], found.min(axis=1))
+    if on_band is not None:
+        on_band()
+    return t
+
+
+def depth_edges(distances: np.ndarray, spread: float = DISTANCE_EDGE) -> np.ndarray:
+    """(H, W) bool: texels whose 3 x 3 neighbourhood (longitude wrapping) spans more than ``spread``.
+
+    ``distances`` (H, W) metres, ``inf`` = nothing hit; a neighbourhood with
+    both hits and escapes is an edge.
+    """
+    big = np.where(np.isfinite(distances), distances, np.float32(1e30))
+    pad = np.pad(big, ((1, 1), (0, 0)), mode="edge")
+    pad = np.concatenate([pad[:, -1:], pad, pad[:, :1]], axis=1)  # longitude wraps
+    h, w = distances.shape
+    near = np.full((h, w), np.inf, np.float32)
+    far = np.zeros((h, w), np.float32)
+    for dy in range(3):
+        for dx in range(3):
+            window = pad[dy:dy + h, dx:dx + w]
+            np.minimum(near, window, out=near)
+            np.maximum(far, window, out=far)
+    return far > near * (1.0 + spread)
+
+
+def _cast_scalar(scene, origin: np.ndarray, directions: np.ndarray, near_m: float) -> np.ndarray:
+    """Distances (N,) along unit ``directions`` (N, 3) from ``origin``, ignoring surfaces nearer than ``near_m``."""
+    import mitsuba as mi
+
+    ray, vector, hit = mi.Ray3f, mi.Vector3f, scene.ray_intersect_preliminary
+    start = mi.Point3f(*map(float, origin))
+    # Preliminary intersections: only t is needed (the full surface
+    # interaction doubles the cost per ray). Every ray starts at the light
+    # itself (one shared origin is a third faster than one per ray); the few
+    # that stop within near_m are cast again from near_m out below.
+    out = np.fromiter((hit(ray(start, vector(*d))).t for d in directions.tolist()), np.float64,
+                      count=len(directions))
+    near = np.flatnonzero(out < near_m)
+    if near.size:
+        out[near] = _cast_scalar_from(scene, origin + near_m * directions[near], directions[near]) + near_m
+    return out.astype(np.float32)  # inf stays inf
+
+
+def _cast_scalar_from(scene, starts: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    import mitsuba as mi
+
+    ray, point, vector, hit = mi.Ray3f, mi.Point3f, mi.Vector3f, scene.ray_intersect_preliminary
+    return np.fromiter((hit(ray(point(*o), vector(*d))).t for o, d in zip(starts.tolist(), directions.tolist())),
+                       np.float64, count=len(starts))
+
+
+def _cast_vectorised(scene, origin: np.ndarray, directions: np.ndarray, near_m: float) -> np.ndarray:
+    """As :func:`_cast_scalar`, all rays in one call (rays start ``near_m`` out: Mitsuba rays have no mint)."""
+    import mitsuba as mi
+
+    starts = (origin + near_m * directions).astype(np.float32)
+    d = directions.astype(np.float32)
+    rays = mi.Ray3f(mi.Point3f(starts[:, 0], starts[:, 1], starts[:, 2]), mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
+    t = np.asarray(scene.ray_intersect_preliminary(rays).t.numpy(), np.float64)
+    return (t + near_m).astype(np.float32)
+
+
+def write_distance_map(path: str | Path, distances: np.ndarray, half: bool = True,
+                       attributes: Mapping[str, str] | None = None) -> Path:
+    """Write a distance map ``(H, 2 H)`` metres (``inf`` = nothing hit) as a one-channel ``Z`` EXR, ZIP.
+
+    Half keeps 11 significant bits: at most 4 mm off below 16 m and 8 mm
+    below 32 m (docs/baking.md), below any sensible shadow bias. ``inf`` is
+    stored as ``inf`` (the pass writer's clamp to 65504 would turn "nothing
+    hit" into a wall 65 km away), and so is anything beyond half's range.
+    """
+    distances = np.asarray(distances, np.float32)
+    if distances.ndim != 2 or distances.shape[1] != 2 * distances.shape[0]:
+        raise ValueError(f"expected an (H, 2H) distance map, got {distances.shape}")
+    if half:
+        with np.errstate(over="ignore"):
+            distances = distances.astype(np.float16)  # float16 goes through unclamped
+    return write_exr(path, distances[:, :, None], "Z", half=half, attributes=dict(attributes or {}))
+
+
 # --------------------------------------------------------------------------- venue folder
 
 def _rounded(values: Iterable[float], digits: int = 6) -> list[float]:
@@ -380,7 +556,7 @@ def _rounded(values: Iterable[float], digits: int = 6) -> list[float]:
 def bake_venue(folder: str | Path, name: str, scene: Mapping[str, Any], camera: Mapping[str, Any],
                fixtures: Iterable[Fixture | Mapping[str, Any]], marks: Sequence[Mapping[str, Any]] = (),
                gobos: Mapping[str, np.ndarray | str | Path] | None = None, spp: int | None = None,
-               half: bool = True, log=print) -> Path:
+               half: bool = True, log=print, shadow_height: int | None = None) -> Path:
     """Render and write a complete venue v1 folder; returns the ``venue.json`` path.
 
     ``camera`` is a FORMATS.md camera dict (world, Z up, metres, degrees);
@@ -389,7 +565,10 @@ def bake_venue(folder: str | Path, name: str, scene: Mapping[str, Any], camera: 
     height). ``gobos`` maps a name to an image array ``(H, W)``/``(H, W, 3)``
     in [0, 1] (written as ``gobos/<name>.png``) or to an existing file
     (copied into ``gobos/``). Passes are ZIP EXRs, float16 unless ``half`` is
-    False. ``log`` gets one progress line per pass (None for silence).
+    False. ``shadow_height``: also write each fixture's distance map
+    (:func:`render_distance_map`, ``shadow_height x 2 shadow_height``) as
+    ``shadows/<id>.exr`` and record it as ``lights[].shadow``. ``log`` gets
+    one progress line per pass (None for silence).
     """
     folder = Path(folder)
     cam = check_camera(camera)
@@ -414,6 +593,16 @@ def bake_venue(folder: str | Path, name: str, scene: Mapping[str, Any], camera: 
         if log:
             log(f"{rel}: max radiance {float(image.max()):.4g}")
 
+    if shadow_height is not None:
+        shapes = load_shapes(scene)
+        for light, entry in zip(lights, entries):
+            rel = f"shadows/{light.id}.exr"
+            write_distance_map(folder / rel, render_distance_map(shapes, light.position, shadow_height),
+                               half=half, attributes=provenance)
+            entry["shadow"] = rel
+            if log:
+                log(f"{rel}: {shadow_height * 2}x{shadow_height} distance map")
+
     gobo_entries = {}
     for gname, source in (gobos or {}).items():
         if not gname or "/" in gname or gname.startswith("."):
@@ -431,17 +620,4 @@ def bake_venue(folder: str | Path, name: str, scene: Mapping[str, Any], camera: 
             write_png(folder / rel, source)
         gobo_entries[gname] = rel
 
-    venue = {
-        "format": "showrender-venue/1",
-        "name": name,
-        "units": "m",
-        "up": "z",
-        "camera": {"position": _rounded(cam["position"]), "look_at": _rounded(cam["look_at"]),
-                   "up": _rounded(cam["up"]), "fov_deg": cam["fov_deg"], "fov_axis": cam["fov_axis"],
-                   "width": cam["width"], "height": cam["height"]},
-        "position_pass": "position.exr",
-        "lights": entries,
-        "marks": [dict(m) for m in marks],
-        "gobos": gobo_entries,
-    }
-    return write_text_atomic(folder / "venue.json", json.dumps(venue, indent=2) + "\n")
+    return write_venue_json(folder, name, cam, entries, [dict(m) for m in marks], gobo_entries)
