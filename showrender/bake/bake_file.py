@@ -1,4 +1,4 @@
-"""Run a bake file: load the scene once, render the passes that are missing or stale, write the venue.
+"""Run a bake file: load the scene once, render the passes and distance maps that are missing or stale, write the venue.
 
 Each pass is written atomically (temp file, then rename) with a
 ``showrender:bake_key`` header attribute: the sha256 of everything that
@@ -6,7 +6,10 @@ made it (scene files, materials, camera, resolution, light position and
 intensity, samples, indirect, Mitsuba version and variant). A rerun skips
 every pass whose file carries the key it would get now, so an interrupted
 bake resumes where it stopped and a changed setting re-bakes exactly the
-passes it affects. ``venue.json`` is written once every pass is present.
+passes it affects. Distance maps (``shadows/<id>.exr``, FORMATS.md
+``lights[].shadow``) resume the same way; their key leaves out the camera,
+so a new pass resolution keeps them. ``venue.json`` is written once every
+pass (and map) is present.
 
 World Z up, metres; intensities candela (W/sr); radiance linear RGB.
 """
@@ -58,13 +61,17 @@ class Silent:
 
 @dataclass
 class PassRecord:
-    """One pass of a bake run: ``status`` "baked", "up to date" or "not asked" (outside --only)."""
+    """One pass or map of a bake run: ``status`` "baked", "up to date" or "not asked" (outside --only).
+
+    ``kind``: "position", "light" (an illumination pass) or "shadow" (a distance map).
+    """
 
     name: str
     file: Path
     status: str
     seconds: float = 0.0
     warning: str | None = None
+    kind: str = "light"
 
 
 @dataclass
@@ -78,6 +85,7 @@ class BakeReport:
     passes: list[PassRecord] = field(default_factory=list)
     venue_json: Path | None = None
     load_seconds: float = 0.0
+    shadows: bool = True
 
     @property
     def baked(self) -> list[PassRecord]:
@@ -86,13 +94,17 @@ class BakeReport:
 
 def run_bake(spec: BakeSpec, out: Path | None = None, only: Sequence[str] | None = None,
              indirect: bool | None = None, spp: int | None = None, width: int | None = None,
-             height: int | None = None, progress: Progress | None = None, half: bool = True) -> BakeReport:
+             height: int | None = None, progress: Progress | None = None, half: bool = True,
+             shadows: bool = True) -> BakeReport:
     """Bake ``spec`` into the venue folder ``out`` (default: the bake file's ``out``).
 
     ``only``: light ids to re-bake even if up to date (the others are left as
     they are); the overrides replace the bake file's settings. ``half``:
-    float16 passes (else float32; half keeps about 1/2048 of a position's
-    size, 2 mm at 5 m).
+    float16 passes and maps (else float32; half keeps about 1/2048 of a
+    position's size, 2 mm at 5 m). ``shadows``: also make each light's
+    distance map (at the bake file's ``shadow_maps`` resolution) and record
+    it in ``venue.json``; False (``--no-shadows``) or ``shadow_maps: false``
+    makes none and records none (map files already there are left alone).
     """
     progress = progress or Silent()
     out = Path(out) if out is not None else spec.out
@@ -114,7 +126,8 @@ def run_bake(spec: BakeSpec, out: Path | None = None, only: Sequence[str] | None
                                   f"(lights: {', '.join(ids)})")
     camera = {**spec.camera, "width": width, "height": height}
     mi = mb.mitsuba()
-    report = BakeReport(out, width, height, mb.variant(), spp, indirect)
+    maps = spec.shadow_maps if shadows else None
+    report = BakeReport(out, width, height, mb.variant(), spp, indirect, shadows=maps is not None)
 
     started = time.perf_counter()
     shapes = build_shapes(spec, out / ".bake-cache")
@@ -126,13 +139,22 @@ def run_bake(spec: BakeSpec, out: Path | None = None, only: Sequence[str] | None
                                   "intensity": light.pass_intensity, "spp": spp, "depth": depth})
                   for light in spec.lights}
 
+    # A map depends on the scene and the light's position only: not on the camera or the pass settings.
+    shadow_keys = {} if maps is None else {
+        light.id: _key({"scene": digest, "mitsuba": mi.__version__, "variant": mb.variant(), "half": half,
+                        "pass": "shadow", "position": list(light.position), "width": maps.width,
+                        "height": maps.height, "supersample": maps.supersample, "near_m": maps.near_m})
+        for light in spec.lights}
+
     todo_position = not _up_to_date(out / "position.exr", position_key)
     todo = [light for light in spec.lights
             if (light.id in only if only else not _up_to_date(out / "lights" / f"{light.id}.exr", light_keys[light.id]))]
+    todo_maps = [light for light in spec.lights if light.id in shadow_keys and
+                 (light.id in only if only else not _up_to_date(_shadow_file(out, light.id), shadow_keys[light.id]))]
     provenance = {"software": f"showrender bake (Mitsuba {mi.__version__} {mb.variant()})"}
 
     scene = None
-    if todo_position or todo:
+    if todo_position or todo or todo_maps:
         full = {"type": "scene", **shapes,
                 "integrator": {"type": "path", "max_depth": depth, "hide_emitters": True},
                 "bake_light": mb.point_emitter((0.0, 0.0, 0.0), 1.0)}
@@ -163,9 +185,9 @@ def run_bake(spec: BakeSpec, out: Path | None = None, only: Sequence[str] | None
                   half=half)
         seconds = time.perf_counter() - t0
         progress.end(f"position.exr: {int(hit.sum())} of {width * height} pixels hit, {seconds:.2f} s")
-        report.passes.append(PassRecord("position", out / "position.exr", "baked", seconds))
+        report.passes.append(PassRecord("position", out / "position.exr", "baked", seconds, kind="position"))
     else:
-        report.passes.append(PassRecord("position", out / "position.exr", "up to date"))
+        report.passes.append(PassRecord("position", out / "position.exr", "up to date", kind="position"))
 
     params = mi.traverse(scene) if scene is not None else None
     sensor = mi.load_dict(mb.sensor_dict(camera, spp)) if todo else None
@@ -198,15 +220,46 @@ def run_bake(spec: BakeSpec, out: Path | None = None, only: Sequence[str] | None
         progress.end(f"lights/{light.id}.exr: peak {peak:.4g}, {seconds:.2f} s")
         report.passes.append(PassRecord(light.id, path, "baked", seconds, warning))
 
+    _bake_maps(spec, out, scene, maps, shadow_keys, todo_maps, only, half, provenance, progress, report)
+
     gobos = _copy_gobos(spec, out)
     missing = [p.name for p in report.passes if not p.file.is_file()]
     if missing:
         progress.warn(f"{out}: venue.json not written: passes still missing ({', '.join(missing)}); "
                       "run the bake again without --only")
     else:
-        report.venue_json = _write_venue_json(spec, out, camera, gobos)
+        report.venue_json = _write_venue_json(spec, out, camera, gobos, shadows=maps is not None)
     shutil.rmtree(out / ".bake-cache", ignore_errors=True)
     return report
+
+
+def _shadow_file(out: Path, light_id: str) -> Path:
+    return out / "shadows" / f"{light_id}.exr"
+
+
+def _bake_maps(spec: BakeSpec, out: Path, scene, maps, keys: dict[str, str], todo: list, only, half: bool,
+               provenance: dict[str, str], progress: Progress, report: BakeReport) -> None:
+    """Ray-cast and write each light's distance map in ``todo`` (the others are recorded as they are)."""
+    if maps is None:
+        return
+    count = 0
+    for light in spec.lights:
+        path = _shadow_file(out, light.id)
+        if light not in todo:
+            report.passes.append(PassRecord(light.id, path, "not asked" if only else "up to date", kind="shadow"))
+            continue
+        count += 1
+        t0 = time.perf_counter()
+        progress.begin(f"{light.id} map [{count}/{len(todo)}]", mb.distance_map_steps(maps.height, maps.supersample))
+        distances = mb.render_distance_map(scene, light.position, maps.height, maps.supersample,
+                                           near_m=maps.near_m, on_band=progress.step)
+        mb.write_distance_map(path, distances, half=half,
+                              attributes={**provenance, KEY_ATTR: keys[light.id]})
+        seconds = time.perf_counter() - t0
+        hit = np.isfinite(distances)
+        progress.end(f"shadows/{light.id}.exr: {maps.width}x{maps.height}, {100 * hit.mean():.0f} % of directions hit"
+                     + (f", nearest {float(distances[hit].min()):.2f} m" if hit.any() else "") + f", {seconds:.2f} s")
+        report.passes.append(PassRecord(light.id, path, "baked", seconds, kind="shadow"))
 
 
 def _key(settings: dict[str, Any]) -> str:
@@ -257,11 +310,13 @@ def _copy_gobos(spec: BakeSpec, out: Path) -> dict[str, str]:
     return entries
 
 
-def _write_venue_json(spec: BakeSpec, out: Path, camera: dict, gobos: dict[str, str]) -> Path:
+def _write_venue_json(spec: BakeSpec, out: Path, camera: dict, gobos: dict[str, str], shadows: bool) -> Path:
     lights = []
     for light in spec.lights:
         entry = {"id": light.id, "position": list(light.position), "pass": f"lights/{light.id}.exr",
                  "pass_intensity": light.pass_intensity}
+        if shadows:
+            entry["shadow"] = f"shadows/{light.id}.exr"
         if light.notes:
             entry["notes"] = light.notes
         lights.append(entry)

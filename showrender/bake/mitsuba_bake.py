@@ -34,6 +34,8 @@ import numpy as np
 
 from showrender.bake.images import write_exr, write_png
 from showrender.errors import FormatError, ShowrenderError
+from showrender.formats.bake_yaml import SHADOW_NEAR_M, SHADOW_RESOLUTION, SHADOW_SUPERSAMPLE
+from showrender.formats.distance_map import write_distance_map  # noqa: F401  (part of the baker's API)
 from showrender.formats.venue_json import write_venue_json
 
 VARIANT = "scalar_rgb"
@@ -384,13 +386,14 @@ def render_light_pass(scene: Mapping[str, Any], camera: Mapping[str, Any], posit
 
 # --------------------------------------------------------------------------- distance maps
 
-# Rays of a distance map start this far out from the light (metres), so the
-# fixture's own lens, yoke and body within a few centimetres of its lens
-# position do not cast a shadow over everything (docs/baking.md).
-DISTANCE_NEAR_M = 0.05
-DISTANCE_HEIGHT = 1024  # default rows (2048 x 1024: 0.18 degrees per texel at the equator)
+# Defaults of a distance map, the bake file's (formats/bake_yaml.py): 2048 x 1024;
+# surfaces within 5 cm of the lens (the fixture's own lens, yoke and body) are
+# ignored, so they do not shadow everything (docs/baking.md); 2 x 2 rays per
+# texel at depth edges.
+DISTANCE_HEIGHT = SHADOW_RESOLUTION[1]
+DISTANCE_NEAR_M = SHADOW_NEAR_M
+DISTANCE_SUPERSAMPLE = SHADOW_SUPERSAMPLE
 DISTANCE_BANDS = 16     # progress steps per map (plus one for the edge refinement)
-DISTANCE_SUPERSAMPLE = 2  # rays per axis in a texel at depth edges
 # A texel is at a depth edge when the distances in its 3 x 3 neighbourhood
 # span more than this fraction (or some rays escape and some hit).
 DISTANCE_EDGE = 0.05
@@ -502,7 +505,9 @@ def _cast_scalar(scene, origin: np.ndarray, directions: np.ndarray, near_m: floa
     # interaction doubles the cost per ray). Every ray starts at the light
     # itself (one shared origin is a third faster than one per ray); the few
     # that stop within near_m are cast again from near_m out below.
-    out = np.fromiter((hit(ray(start, vector(*d))).t for d in directions.tolist()), np.float64,
+    # Three lists of floats zipped: 1.4 us a ray here, against 2.3 us unpacking rows (measured).
+    xs, ys, zs = (directions[:, k].tolist() for k in range(3))
+    out = np.fromiter((hit(ray(start, vector(x, y, z))).t for x, y, z in zip(xs, ys, zs)), np.float64,
                       count=len(directions))
     near = np.flatnonzero(out < near_m)
     if near.size:
@@ -514,7 +519,8 @@ def _cast_scalar_from(scene, starts: np.ndarray, directions: np.ndarray) -> np.n
     import mitsuba as mi
 
     ray, point, vector, hit = mi.Ray3f, mi.Point3f, mi.Vector3f, scene.ray_intersect_preliminary
-    return np.fromiter((hit(ray(point(*o), vector(*d))).t for o, d in zip(starts.tolist(), directions.tolist())),
+    columns = [starts[:, k].tolist() for k in range(3)] + [directions[:, k].tolist() for k in range(3)]
+    return np.fromiter((hit(ray(point(ox, oy, oz), vector(x, y, z))).t for ox, oy, oz, x, y, z in zip(*columns)),
                        np.float64, count=len(starts))
 
 
@@ -527,24 +533,6 @@ def _cast_vectorised(scene, origin: np.ndarray, directions: np.ndarray, near_m: 
     rays = mi.Ray3f(mi.Point3f(starts[:, 0], starts[:, 1], starts[:, 2]), mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
     t = np.asarray(scene.ray_intersect_preliminary(rays).t.numpy(), np.float64)
     return (t + near_m).astype(np.float32)
-
-
-def write_distance_map(path: str | Path, distances: np.ndarray, half: bool = True,
-                       attributes: Mapping[str, str] | None = None) -> Path:
-    """Write a distance map ``(H, 2 H)`` metres (``inf`` = nothing hit) as a one-channel ``Z`` EXR, ZIP.
-
-    Half keeps 11 significant bits: at most 4 mm off below 16 m and 8 mm
-    below 32 m (docs/baking.md), below any sensible shadow bias. ``inf`` is
-    stored as ``inf`` (the pass writer's clamp to 65504 would turn "nothing
-    hit" into a wall 65 km away), and so is anything beyond half's range.
-    """
-    distances = np.asarray(distances, np.float32)
-    if distances.ndim != 2 or distances.shape[1] != 2 * distances.shape[0]:
-        raise ValueError(f"expected an (H, 2H) distance map, got {distances.shape}")
-    if half:
-        with np.errstate(over="ignore"):
-            distances = distances.astype(np.float16)  # float16 goes through unclamped
-    return write_exr(path, distances[:, :, None], "Z", half=half, attributes=dict(attributes or {}))
 
 
 # --------------------------------------------------------------------------- venue folder

@@ -61,13 +61,18 @@ def _ids(ctx, param, value):
 @click.option("--height", type=click.IntRange(1, 65536), default=None)
 @click.option("--variant", default="scalar_rgb", show_default=True,
               help="Mitsuba variant; others are probed in a subprocess first (llvm_ad_rgb crashes on some machines).")
-@click.option("--float", "full_float", is_flag=True, help="Write 32-bit float passes instead of half.")
+@click.option("--float", "full_float", is_flag=True, help="Write 32-bit float passes and maps instead of half.")
+@click.option("--no-shadows", is_flag=True,
+              help="Make no distance maps (shadows inside beams in fog) and record none in venue.json.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bars, warnings only.")
-def cli(bake_file, out, only, indirect, spp, width, height, variant, full_float, quiet):
+def cli(bake_file, out, only, indirect, spp, width, height, variant, full_float, no_shadows, quiet):
     """Bake BAKE_FILE (YAML) into a venue folder: position pass, one pass per light, venue.json.
 
-    Passes already baked with the same settings are kept, so an interrupted
-    bake resumes; a changed setting re-bakes the passes it affects.
+    Each light also gets a distance map (shadows/<id>.exr, the bake file's
+    shadow_maps resolution, 2048x1024 by default) for shadows inside its beam
+    in fog, unless --no-shadows. Passes and maps already baked with the same
+    settings are kept, so an interrupted bake resumes; a changed setting
+    re-bakes what it affects.
 
     \b
     Example:
@@ -86,13 +91,19 @@ def cli(bake_file, out, only, indirect, spp, width, height, variant, full_float,
     mb.use_variant(variant)
     started = time.perf_counter()
     report = run_bake(spec, out=out, only=only, indirect=indirect, spp=spp, width=width, height=height,
-                      progress=_Bars(quiet), half=not full_float)
+                      progress=_Bars(quiet), half=not full_float, shadows=not no_shadows)
     baked = report.baked
     kept = [p for p in report.passes if p.status == "up to date"]
-    light_times = [p.seconds for p in baked if p.name != "position"]
-    line = f"{report.out}: baked {len(baked)} pass(es), {len(kept)} up to date"
+    light_times = [p.seconds for p in baked if p.kind == "light"]
+    map_times = [p.seconds for p in baked if p.kind == "shadow"]
+    line = f"{report.out}: baked {len(baked) - len(map_times)} pass(es)"
+    if report.shadows:
+        line += f" and {len(map_times)} distance map(s)"
+    line += f", {len(kept)} up to date"
     if light_times:
         line += f", {sum(light_times) / len(light_times):.2f} s per light pass"
+    if map_times:
+        line += f", {sum(map_times) / len(map_times):.2f} s per map"
     line += f", {time.perf_counter() - started:.1f} s in all"
     if report.venue_json is not None:
         size = sum(p.stat().st_size for p in report.out.rglob("*") if p.is_file())

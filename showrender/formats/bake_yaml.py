@@ -31,11 +31,19 @@ MATERIAL_FIELDS = {
 METAL_PRESETS = ("Ag", "Al", "Au", "Cr", "Cu", "Hg", "none")
 
 _TOP = {FORMAT_KEY, "name", "out", "scene", "materials", "camera", "resolution", "spp", "indirect",
-        "lights", "marks", "gobos", "fog_far_m", "notes"}
+        "lights", "marks", "gobos", "fog_far_m", "shadow_maps", "notes"}
 _SCENE = {"xml", "meshes"}
 _MESH = {"file", "material", "translate", "rotate_z_deg", "scale", "flip_normals", "name"}
 _CAMERA = {"position", "look_at", "up", "fov_deg", "fov_axis", "width", "height"}
 _LIGHT = {"id", "position", "pass_intensity", "notes"}
+_SHADOW_MAPS = {"resolution", "supersample", "near_m"}
+
+# Distance maps (FORMATS.md lights[].shadow), one per fixture position, unless
+# ``shadow_maps: false``: lat-long, width = 2 x height.
+SHADOW_RESOLUTION = (2048, 1024)  # 0.18 degrees per texel at the equator: 2 cm at 6 m
+SHADOW_HEIGHTS = (8, 4096)        # bounds on the height; 8192 x 4096 is 34 M rays per map
+SHADOW_SUPERSAMPLE = 2            # rays per axis in a texel at a depth edge (minimum kept)
+SHADOW_NEAR_M = 0.05              # surfaces this near the lens (its own fixture) are ignored
 
 
 @dataclass(frozen=True)
@@ -74,6 +82,16 @@ class BakeLight:
     notes: str | None = None
 
 
+@dataclass(frozen=True)
+class ShadowMaps:
+    """The bake file's ``shadow_maps``: map size (texels) and how its rays are cast."""
+
+    width: int = SHADOW_RESOLUTION[0]
+    height: int = SHADOW_RESOLUTION[1]
+    supersample: int = SHADOW_SUPERSAMPLE
+    near_m: float = SHADOW_NEAR_M
+
+
 @dataclass
 class BakeSpec:
     """A validated bake file; paths absolute."""
@@ -94,6 +112,7 @@ class BakeSpec:
     gobos: dict[str, Path]
     fog_far_m: float | None = None
     lines: dict[str, int] = field(default_factory=dict)
+    shadow_maps: ShadowMaps | None = field(default_factory=ShadowMaps)  # None: ``shadow_maps: false``
 
     def fail(self, field_name: str | None, message: str):
         """A FormatError naming this file, the field's line and the field (for errors found later)."""
@@ -245,7 +264,34 @@ def read_bake_yaml(path: str | Path) -> BakeSpec:
         meshes=meshes, materials=materials, camera=camera, width=width, height=height, spp=spp,
         indirect=indirect, lights=lights, marks=marks, gobos=gobos,
         fog_far_m=None if far is None else f.number(far, "fog_far_m", 0, lo_open=True), lines=lines,
+        shadow_maps=_shadow_maps(f, data.get("shadow_maps", True)),
     )
+
+
+def _shadow_maps(f: YamlFields, doc: Any) -> ShadowMaps | None:
+    """``shadow_maps``: absent or true (the defaults), false (none), or {resolution, supersample, near_m}."""
+    if doc is False:
+        return None
+    if doc is True or doc is None:
+        return ShadowMaps()
+    f.obj(doc, "shadow_maps")
+    f.unknown(doc, _SHADOW_MAPS, "shadow_maps.")
+    width, height = SHADOW_RESOLUTION
+    if "resolution" in doc:
+        res = doc["resolution"]
+        if not isinstance(res, list) or len(res) != 2:
+            raise f.fail("shadow_maps.resolution", f"expected [width, height] with width = 2 x height "
+                                                   f"(default {list(SHADOW_RESOLUTION)}), found {res!r}")
+        lo, hi = SHADOW_HEIGHTS
+        width = f.integer(res[0], "shadow_maps.resolution[0]", 2 * lo, 2 * hi)
+        height = f.integer(res[1], "shadow_maps.resolution[1]", lo, hi)
+        if width != 2 * height:
+            raise f.fail("shadow_maps.resolution", f"a lat-long map is twice as wide as high: expected "
+                                                   f"[{2 * height}, {height}] or [{width}, {width // 2}], "
+                                                   f"found [{width}, {height}]")
+    supersample = f.integer(doc.get("supersample", SHADOW_SUPERSAMPLE), "shadow_maps.supersample", 1, 8)
+    near = f.number(doc.get("near_m", SHADOW_NEAR_M), "shadow_maps.near_m", 0.0, 1.0)
+    return ShadowMaps(width, height, supersample, near)
 
 
 def _color(f: YamlFields, value: Any, field_name: str) -> tuple[float, float, float]:

@@ -42,7 +42,8 @@ XML = f"""<scene version="3.0.0">
 CAMERA = {"position": [0.3, -5.0, 2.6], "look_at": [0.2, 0.3, 0.5], "up": [0, 0, 1], "fov_deg": 55, "fov_axis": "x"}
 
 
-def bake_yaml(tmp: Path, extra: str = "", lights: str | None = None, xml: str = XML, res=(40, 28)) -> Path:
+def bake_yaml(tmp: Path, extra: str = "", lights: str | None = None, xml: str = XML, res=(40, 28),
+              shadows: str = "shadow_maps: {resolution: [32, 16]}\n") -> Path:
     (tmp / "scene.xml").write_text(xml)
     lights = lights or """  - {id: L1, position: [1.2, -1.0, 3.0], pass_intensity: 80}
   - {id: L2, position: [-1.5, 0.8, 2.2], pass_intensity: 40}
@@ -57,7 +58,7 @@ resolution: [{res[0]}, {res[1]}]
 lights:
 {lights}marks:
   - {{name: C, position: [-1.2, -1.0, 0.0], radius: 0.3, height: 1.0}}
-{extra}"""
+{extra}{shadows}"""
     path = tmp / "bake.yaml"
     path.write_text(text)
     return path
@@ -172,7 +173,10 @@ def test_bake_writes_a_loadable_venue(baked):
     assert doc["marks"][0]["name"] == "C"
     loaded = showrender.load_venue(venue)
     assert loaded.passes.shape == (2, 28, 40, 3)
-    assert [p.status for p in report.passes] == ["baked"] * 3
+    assert [(p.kind, p.status) for p in report.passes] == [("position", "baked")] + [("light", "baked")] * 2 \
+        + [("shadow", "baked")] * 2
+    assert [light["shadow"] for light in doc["lights"]] == ["shadows/L1.exr", "shadows/L2.exr"]
+    assert loaded.spec.lights[0].shadow_path == (venue / "shadows" / "L1.exr").resolve()
     assert len(read_exr_header(venue / "lights" / "L1.exr")[KEY_ATTR]) == 64
 
 
@@ -200,14 +204,16 @@ def test_interrupted_bake_resumes_without_redoing_passes(tmp_path):
     venue = tmp_path / "venue"
     with pytest.raises(KeyboardInterrupt):
         run_bake(spec, progress=Interrupt(4))  # position, L1, L2 done; stopped inside L3
-    done = {p.name: p.stat().st_mtime_ns for p in venue.rglob("*.exr")}
-    assert sorted(done) == ["L1.exr", "L2.exr", "position.exr"]
+    done = {p.relative_to(venue).as_posix(): p.stat().st_mtime_ns for p in venue.rglob("*.exr")}
+    assert sorted(done) == ["lights/L1.exr", "lights/L2.exr", "position.exr"]
     assert not (venue / "venue.json").exists()
     assert not [p for p in venue.rglob("*.tmp")]
     report = run_bake(read_bake_yaml(tmp_path / "bake.yaml"))
-    assert {p.name: p.status for p in report.passes} == {
+    assert {p.name: p.status for p in report.passes if p.kind != "shadow"} == {
         "position": "up to date", "L1": "up to date", "L2": "up to date", "L3": "baked", "L4": "baked"}
-    assert {p.name: p.stat().st_mtime_ns for p in venue.rglob("*.exr") if p.name in done} == done
+    assert [p.status for p in report.passes if p.kind == "shadow"] == ["baked"] * 4
+    assert {p.relative_to(venue).as_posix(): p.stat().st_mtime_ns for p in venue.rglob("*.exr")
+            if p.relative_to(venue).as_posix() in done} == done
     assert (venue / "venue.json").is_file()
 
     # A changed setting re-bakes exactly the passes it affects.
@@ -216,14 +222,17 @@ def test_interrupted_bake_resumes_without_redoing_passes(tmp_path):
     report = run_bake(read_bake_yaml(tmp_path / "bake.yaml"))
     assert [p.name for p in report.baked] == ["L2"]
     report = run_bake(read_bake_yaml(tmp_path / "bake.yaml"), width=20, height=14)
-    assert len(report.baked) == 5  # a new resolution changes every pass
+    assert len(report.baked) == 5  # a new resolution changes every pass, and no distance map
+    assert all(p.kind != "shadow" for p in report.baked)
 
 
 def test_only_rebakes_the_named_lights(tmp_path):
     path = bake_yaml(tmp_path)
     run_bake(read_bake_yaml(path))
     report = run_bake(read_bake_yaml(path), only=["L2"])
-    assert {p.name: p.status for p in report.passes} == {"position": "up to date", "L1": "not asked", "L2": "baked"}
+    assert [(p.kind, p.name, p.status) for p in report.passes] == [
+        ("position", "position", "up to date"), ("light", "L1", "not asked"), ("light", "L2", "baked"),
+        ("shadow", "L1", "not asked"), ("shadow", "L2", "baked")]
     with pytest.raises(ShowrenderError, match=r"--only: no light 'L9'.*lights: L1, L2"):
         run_bake(read_bake_yaml(path), only=["L9"])
 
@@ -236,12 +245,13 @@ def test_cli_bake_prints_progress_and_warns_for_a_light_inside_geometry(tmp_path
     result = CliRunner().invoke(cli, ["bake", str(path)])
     assert result.exit_code == 0, result.output
     assert "position.exr: " in result.output and "lights/L1.exr: peak" in result.output
-    assert "baked 3 pass(es), 0 up to date" in result.output
+    assert "baked 3 pass(es) and 2 distance map(s), 0 up to date" in result.output
+    assert "shadows/L1.exr: 32x16" in result.output
     warning = [line for line in result.output.splitlines() if line.startswith("warning:")]
     assert len(warning) == 1 and "line 10: lights[1].position: BOX at [0.4, 0.5, 0.7] is inside geometry" in warning[0]
     assert read_exr(tmp_path / "venue" / "lights" / "BOX.exr")[0].max() == 0
     again = CliRunner().invoke(cli, ["bake", str(path)])
-    assert "baked 0 pass(es), 3 up to date" in again.output
+    assert "baked 0 pass(es) and 0 distance map(s), 5 up to date" in again.output
 
 
 def test_cli_bake_a_black_pass_warns(tmp_path):
@@ -316,3 +326,62 @@ def test_variant_that_does_not_exist():
 def test_probe_of_the_default_variant_passes():
     # The subprocess probe itself works (a crashing variant is machine-dependent: llvm_ad_rgb aborts here).
     assert mb.probe_variant("scalar_rgb") is None
+
+
+def test_baked_maps_are_the_analytic_floor_and_sphere(tmp_path):
+    from showrender.kernel.shadow import texel_directions
+
+    run_bake(read_bake_yaml(bake_yaml(tmp_path, shadows="shadow_maps: {resolution: [128, 64]}\n")))
+    pixels, names = read_exr(tmp_path / "venue" / "shadows" / "L1.exr")
+    assert names == ["Z"] and pixels.shape == (64, 128, 1)
+    got = pixels[:, :, 0]
+    light = np.array([1.2, -1.0, 3.0])
+    d = texel_directions(64, 128).numpy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_floor = np.where(d[..., 2] < 0, -light[2] / d[..., 2], np.inf)
+    spot = light + t_floor[..., None] * np.nan_to_num(d)
+    t_floor = np.where((np.abs(spot[..., :2]) <= 4).all(-1), t_floor, np.inf)
+    oc = light - SPHERE_C
+    b = (d * oc).sum(-1)
+    disc = b * b - (oc @ oc - SPHERE_R ** 2)
+    t_sphere = -b - np.sqrt(np.maximum(disc, 0))
+    t_sphere = np.where((disc >= 0) & (t_sphere > 0), t_sphere, np.inf)  # the light is outside the sphere
+    want = np.minimum(t_floor, t_sphere)
+    interior = ~mb.depth_edges(want)  # texels at a silhouette keep the nearest of their 2 x 2 rays
+    assert np.isfinite(want[interior]).sum() > 1000
+    np.testing.assert_allclose(got[interior], want[interior], rtol=2e-3)  # half float
+    # at edges: never farther than the centre ray (a grazing sphere hit may round either way)
+    above = got[~interior] > want[~interior] * 1.002
+    assert above.sum() <= 2, np.argwhere(~interior)[above]
+    assert np.isposinf(got[:32]).all()  # nothing above the light
+
+
+def test_no_shadows_makes_and_records_no_maps(tmp_path):
+    path = bake_yaml(tmp_path)
+    result = CliRunner().invoke(cli, ["bake", str(path), "--no-shadows", "-q"])
+    assert result.exit_code == 0, result.output
+    assert "baked 3 pass(es), 0 up to date" in result.output
+    doc = json.loads((tmp_path / "venue" / "venue.json").read_text())
+    assert all("shadow" not in light for light in doc["lights"])
+    assert not (tmp_path / "venue" / "shadows").exists()
+    # ... and the bake file can say so itself
+    path.write_text(path.read_text().replace("shadow_maps: {resolution: [32, 16]}", "shadow_maps: false"))
+    report = run_bake(read_bake_yaml(path))
+    assert not report.shadows and not (tmp_path / "venue" / "shadows").exists()
+
+
+def test_maps_resume_and_follow_their_own_settings(tmp_path):
+    path = bake_yaml(tmp_path)
+    run_bake(read_bake_yaml(path))
+    maps = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "venue" / "shadows").iterdir()}
+    assert sorted(maps) == ["L1.exr", "L2.exr"]
+    assert len(read_exr_header(tmp_path / "venue" / "shadows" / "L1.exr")[KEY_ATTR]) == 64
+    # moving a light re-bakes its pass and its map
+    path.write_text(path.read_text().replace("[-1.5, 0.8, 2.2]", "[-1.5, 0.8, 2.4]"))
+    report = run_bake(read_bake_yaml(path))
+    assert [(p.kind, p.name) for p in report.baked] == [("light", "L2"), ("shadow", "L2")]
+    # a new map resolution re-bakes the maps only
+    path.write_text(path.read_text().replace("[32, 16]", "[64, 32]"))
+    report = run_bake(read_bake_yaml(path))
+    assert [(p.kind, p.name) for p in report.baked] == [("shadow", "L1"), ("shadow", "L2")]
+    assert read_exr(tmp_path / "venue" / "shadows" / "L1.exr")[0].shape == (32, 64, 1)

@@ -79,6 +79,24 @@ BAD = [
      "line 3: scene: expected 'xml' (a Mitsuba scene) and/or 'meshes'"),
     (("marks:\n  - {name: C", "marks:\n  - {nam: C"), "line 14: marks[0].nam: unknown field"),
     (("  - {id: L1", "  -{id: L1"), "invalid YAML"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: {resolution: [2048, 2048]}"),
+     "line 11: shadow_maps.resolution: a lat-long map is twice as wide as high: expected [4096, 2048] or "
+     "[2048, 1024], found [2048, 2048]"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps:\n  resolution: 2048"),
+     "line 12: shadow_maps.resolution: expected [width, height] with width = 2 x height (default [2048, 1024])"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: {resolution: [8, 4]}"),
+     "line 11: shadow_maps.resolution[0]: expected a whole number in 16..8192, found 8"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: {resolution: [16384, 8192]}"),
+     "line 11: shadow_maps.resolution[0]: expected a whole number in 16..8192, found 16384"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: {resolution: [2048, 1024.5]}"),
+     "line 11: shadow_maps.resolution[1]: expected a whole number"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: {supersample: 0}"),
+     "line 11: shadow_maps.supersample: expected a whole number in 1..8, found 0"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: {near_m: -0.1}"),
+     "line 11: shadow_maps.near_m: expected >= 0"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: {size: 512}"),
+     "line 11: shadow_maps.size: unknown field"),
+    (("resolution: [64, 36]", "resolution: [64, 36]\nshadow_maps: 512"), "line 11: shadow_maps: expected"),
 ]
 
 
@@ -91,6 +109,17 @@ def test_bad_bake_files(folder, edit, expected):
     assert expected in str(err.value)
     assert str(err.value).startswith(str(folder / "bake.yaml"))
     assert "\n" not in str(err.value)
+
+
+def test_shadow_maps_default_to_2048x1024_and_can_be_turned_off(folder):
+    (folder / "bake.yaml").write_text(GOOD)
+    maps = read_bake_yaml(folder / "bake.yaml").shadow_maps
+    assert (maps.width, maps.height, maps.supersample, maps.near_m) == (2048, 1024, 2, 0.05)
+    (folder / "bake.yaml").write_text(GOOD + "shadow_maps: false\n")
+    assert read_bake_yaml(folder / "bake.yaml").shadow_maps is None
+    (folder / "bake.yaml").write_text(GOOD + "shadow_maps: {resolution: [512, 256], supersample: 1, near_m: 0}\n")
+    maps = read_bake_yaml(folder / "bake.yaml").shadow_maps
+    assert (maps.width, maps.height, maps.supersample, maps.near_m) == (512, 256, 1, 0.0)
 
 
 def test_cli_refuses_a_bad_bake_file_in_one_line(folder):
