@@ -21,7 +21,12 @@ VERSION = 1
 _TOP = {FORMAT_KEY, "name", "camera", "position", "lights", "marks", "gobos", "fog_far_m", "notes"}
 _POSITION = {"file", "layer", "channels", "hit"}
 _HIT = {"file", "layer", "channel", "threshold"}
-_LIGHT = {"id", "position", "pass_intensity", "watts", "file", "layer", "channels", "notes"}
+_LIGHT = {"id", "position", "pass_intensity", "watts", "file", "layer", "channels", "shadow", "notes"}
+_SHADOW = {"file", "layer", "channel", "from", "rotation_deg"}
+# Where a distance map comes from: already in the FORMATS.md lat-long layout, or
+# a Blender Cycles equirectangular render of its Z pass (docs/baking.md).
+SHADOW_SOURCES = ("showrender", "blender")
+BLENDER_ROTATION_DEG = (90.0, 0.0, -90.0)  # the camera looking along world +X, up +Z: an exact mirror of ours
 
 
 @dataclass(frozen=True)
@@ -35,12 +40,26 @@ class ChannelRef:
 
 
 @dataclass(frozen=True)
+class ShadowRef:
+    """A light's distance map: one channel in an EXR, in our layout or Blender's.
+
+    ``rotation_deg``: the Blender camera's rotation (XYZ Euler, degrees) when
+    ``source`` is "blender".
+    """
+
+    channel: ChannelRef
+    source: str = "showrender"
+    rotation_deg: tuple[float, float, float] = BLENDER_ROTATION_DEG
+
+
+@dataclass(frozen=True)
 class ImportLight:
     id: str
     position: tuple[float, float, float]
     pass_intensity: float  # candela (W/sr)
     channels: ChannelRef
     notes: str | None = None
+    shadow: ShadowRef | None = None
 
 
 @dataclass
@@ -127,8 +146,11 @@ def read_import_yaml(path: str | Path) -> ImportSpec:
         ref = ChannelRef(exr(item.get("file", f"{lid}.exr"), pre + ".file"), str(item.get("layer", "") or ""),
                          names(item.get("channels"), pre + ".channels", ("R", "G", "B")), pre)
         notes = item.get("notes")
+        shadow = None
+        if item.get("shadow") is not None:
+            shadow = _shadow(f, item["shadow"], pre + ".shadow", exr)
         lights.append(ImportLight(lid, f.vec3(f.required(item, "position", pre + "."), pre + ".position"),
-                                  intensity, ref, notes if isinstance(notes, str) else None))
+                                  intensity, ref, notes if isinstance(notes, str) else None, shadow))
 
     marks = [{**m, "position": list(m["position"])} for m in f.marks(data.get("marks"))]
     gobos = {}
@@ -142,3 +164,20 @@ def read_import_yaml(path: str | Path) -> ImportSpec:
                       width=width, height=height, position=position, hit=hit, hit_threshold=threshold,
                       lights=lights, marks=marks, gobos=gobos,
                       fog_far_m=None if far is None else f.number(far, "fog_far_m", 0, lo_open=True), lines=lines)
+
+
+def _shadow(f: YamlFields, doc: Any, pre: str, exr) -> ShadowRef:
+    """``lights[i].shadow``: a file name, or {file, layer, channel, from, rotation_deg}."""
+    if isinstance(doc, str):
+        doc = {"file": doc}
+    f.obj(doc, pre)
+    f.unknown(doc, _SHADOW, pre + ".")
+    source = doc.get("from", "showrender")
+    if source not in SHADOW_SOURCES:
+        raise f.fail(pre + ".from", f"expected one of {', '.join(SHADOW_SOURCES)}, found {source!r}")
+    if "rotation_deg" in doc and source != "blender":
+        raise f.fail(pre + ".rotation_deg", "only for a Blender render (from: blender)")
+    rotation = f.vec3(doc.get("rotation_deg", list(BLENDER_ROTATION_DEG)), pre + ".rotation_deg")
+    ref = ChannelRef(exr(f.required(doc, "file", pre + "."), pre + ".file"), str(doc.get("layer", "") or ""),
+                     (f.string(doc.get("channel", "Z"), pre + ".channel"),), pre)
+    return ShadowRef(ref, source, rotation)
