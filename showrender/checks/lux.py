@@ -502,9 +502,12 @@ def mark_lux(venue: Venue, states: ShowStates, visibility: dict | None = None,
     shadow = torch.cat([shadow.reshape(len(venue.spec.lights), -1), torch.ones((len(venue.spec.lights), n_q))], 1)
     for li, light in enumerate(venue.spec.lights):
         if light.id in mapped:
-            received[li] = float("nan")  # a distance map's shadowing with the analytic geometry
-            shadow[li, n_p:] = distance_map_visibility(_distance_map(venue, light), torch.tensor(light.position),
-                                                       points[n_p:])
+            # Where the passes show what the baked figure receives, they carry its shadowing and
+            # its true surface; the map shadows the figure's pixels they cannot tell (as the
+            # analytic points in shadow_factors), with the analytic geometry there.
+            unknown = torch.isnan(received[li, n_p:])
+            vis = distance_map_visibility(_distance_map(venue, light), torch.tensor(light.position), points[n_p:])
+            shadow[li, n_p:] = torch.where(unknown, vis, torch.ones_like(vis))
     spread = torch.eye(n_p, n_p + n_q)
     if n_q:
         spread[owner] = 0.0

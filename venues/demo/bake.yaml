@@ -31,6 +31,10 @@ camera:
 resolution: [960, 540]
 spp: null                   # one sample at each pixel centre (exact, noise free)
 indirect: false             # direct light only; --indirect adds bounces
+# Distance maps (shadows inside beams in haze), one per fixture position. Half the
+# default 2048x1024 for the committed demo: 2.0 MB instead of 4.5 MB for all 22, and a
+# texel (0.35 degrees, 4 cm at 6 m) is still finer than a shaft's soft edge at 960x540.
+shadow_maps: {resolution: [1024, 512]}
 
 # Fixture positions (the lens of each unit), each baked with a 1000 cd point light.
 lights:
