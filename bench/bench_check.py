@@ -36,7 +36,10 @@ LIGHTS = [("S1", (-3.0, 1.0, 6.0)), ("S2", (-1.0, 1.0, 6.0)), ("S3", (1.0, 1.0, 
 MARKS = {"SL": (-2.0, 0.5, 0.0), "C": (0.0, 0.0, 0.0), "SR": (2.0, 0.5, 0.0)}
 
 
-def write_project(root: Path, minutes: float, fps: int, width: int, height: int) -> Path:
+def write_project(root: Path, minutes: float, fps: int, width: int, height: int,
+                  strobe_cues: tuple[int, ...] | None = None) -> Path:
+    """The benchmark's project under ``root``; ``strobe_cues``: the 0-based cues with spot1
+    strobing (default every tenth from the sixth)."""
     import json
 
     venue = make_floor_venue(root / "venues" / "floor", width=width, height=height, lights=LIGHTS,
@@ -61,7 +64,7 @@ def write_project(root: Path, minutes: float, fps: int, width: int, height: int)
             aim = marks[(k + i) % 3]
             levels.append(f"spot{i + 1}: {{intensity: {0.9 if on else 0}, aim: {aim}, zoom_deg: 20}}")
         levels += [f"front{i + 1}: {{intensity: {0.5 + 0.1 * ((k + i) % 4)}}}" for i in range(2)]
-        if k % 10 == 5:  # a strobe chase: three flashes a second stay within WCAG
+        if (k % 10 == 5) if strobe_cues is None else (k in strobe_cues):  # 3 Hz asked: 3.031 Hz played (DMX 81)
             levels[0] = levels[0].replace("zoom_deg: 20", "zoom_deg: 20, strobe_hz: 3")
         cues.append(f"  - {{cue: {k + 1}, fade: 3, hold: 57, levels: {{{', '.join(levels)}}}}}")
     show = root / "cues" / "show.yaml"

@@ -255,44 +255,71 @@ def overexposure(scan: ImageScan, states: ShowStates, cfg: OverexposureConfig, i
     return out
 
 
-def output_flash_rate(level: np.ndarray, fps: float, hysteresis: float = 0.1) -> float:
-    """Flashes per second (pairs of opposing transitions) of one fixture's output (F,) fraction:
-    peaks and valleys with a hysteresis of ``hysteresis`` of its range, as the frame test counts."""
+def output_transitions(level: np.ndarray, hysteresis: float = 0.1) -> np.ndarray:
+    """Frames at which a transition of one fixture's output (F,) fraction is counted: peaks and
+    valleys with a hysteresis of ``hysteresis`` of its range (at least 0.1 x 0.1), each counted
+    at the frame where it has changed by that much, as the frame test counts luminance
+    (:class:`~showrender.checks.flash.FlashAnalyzer`)."""
     if level.size < 2:
-        return 0.0
+        return np.zeros(0, dtype=np.int64)
     span = float(level.max() - level.min())
     if span <= 1e-6:
-        return 0.0
+        return np.zeros(0, dtype=np.int64)
     step = hysteresis * max(span, 0.1)
-    transitions, direction = 0, 0
+    counted, direction = [], 0
     lo = hi = float(level[0])
-    for v in level[1:].tolist():  # a zigzag: a rise (fall) counts when the fall (rise) after it starts
+    for f, v in enumerate(level[1:].tolist(), start=1):
         if direction == 0:
             lo, hi = min(lo, v), max(hi, v)
             if v - lo >= step:
+                counted.append(f)
                 direction, hi = 1, v
             elif hi - v >= step:
+                counted.append(f)
                 direction, lo = -1, v
         elif direction == 1:
             if v > hi:
                 hi = v
             elif hi - v >= step:
-                transitions, direction, lo = transitions + 1, -1, v
+                counted.append(f)
+                direction, lo = -1, v
         else:
             if v < lo:
                 lo = v
             elif v - lo >= step:
-                transitions, direction, hi = transitions + 1, 1, v
-    return transitions / 2.0 / (level.size / fps)
+                counted.append(f)
+                direction, hi = 1, v
+    return np.array(counted, dtype=np.int64)
+
+
+def output_flash_rate(level: np.ndarray, fps: float, hysteresis: float = 0.1) -> float:
+    """Mean flashes per second (pairs of opposing transitions) of one fixture's output (F,)
+    fraction over its frames (:func:`output_transitions`)."""
+    if level.size < 2:
+        return 0.0
+    return output_transitions(level, hysteresis).size / 2.0 / (level.size / fps)
+
+
+def peak_flash_rate(level: np.ndarray, fps: float, hysteresis: float = 0.1) -> float:
+    """The most flashes (transitions / 2) of one fixture's output (F,) fraction in any one-second
+    period (``round(fps)`` frames), as the frame test counts them: a strobe a little faster
+    than 3 Hz (a DMX step above it) holds seven transitions in some seconds and six in most,
+    so its mean rate is about 3 and its peak 3.5."""
+    at = output_transitions(level, hysteresis)
+    if at.size == 0:
+        return 0.0
+    window = max(1, int(round(fps)))
+    return float((np.searchsorted(at, at + window) - np.arange(at.size)).max()) / 2.0
 
 
 def flashing_fixtures(levels: np.ndarray, states: ShowStates, flash_rate: float, max_flashes: int):
     """[(fixture column, flashes/s)] of the fixtures whose output flashes at the frames' flash
-    rate (more than ``max_flashes`` a second and at least half the rate seen in the frames),
-    the closest to that rate and the brightest first."""
+    rate: more than ``max_flashes`` in some one-second period and at least half the rate seen
+    in the frames (both the peak in any one second, as the frame test counts), the closest to
+    that rate and the brightest first."""
     out = []
     for x in range(levels.shape[1]):
-        rate = output_flash_rate(levels[:, x], states.fps)
+        rate = peak_flash_rate(levels[:, x], states.fps)
         if rate > max_flashes and rate >= 0.5 * flash_rate:
             out.append((x, rate, float(levels[:, x].max() - levels[:, x].min())))
     out.sort(key=lambda t: (abs(t[1] - flash_rate) > 0.25 * flash_rate, -t[2]))
@@ -362,13 +389,16 @@ def highlight_fixtures(scan: ImageScan, states: ShowStates, frame: int) -> list[
 
 
 def flashes(scan: ImageScan, states: ShowStates, cfg: FlashConfig) -> list[Problem]:
-    """General and red flashing: one problem per run of failing frames.
+    """General and red flashing: one problem per cue and cause.
 
     A frame fails for the second that ends at it, so a run of failing frames
     starts some transitions into the flashing and lasts up to a second past
-    it; the reported range is from the first to the last frame with
-    transitions in that second (the flashing itself), its cue the cue where
-    it starts.
+    it; a run's range is from the first to the last frame with transitions
+    in that second (the flashing itself). Runs of one cue whose flashing
+    comes from the same fixtures are one problem (a strobe just above three
+    flashes a second fails in bursts, each time its beat with the frame rate
+    puts a seventh transition in one second: one cause, one problem, the
+    bursts counted in the message); its cue is the cue where it starts.
     """
     if not cfg.enabled:
         return []
@@ -378,22 +408,42 @@ def flashes(scan: ImageScan, states: ShowStates, cfg: FlashConfig) -> list[Probl
     for kind, failing, area, count, events in (
             ("flash", scan.general, scan.general_area, scan.general_flashes, scan.general_events),
             ("red_flash", scan.red, scan.red_area, scan.red_flashes, scan.red_events)):
-        # one event: failing frames under a second apart (the area hovering about its limit
-        # frame to frame as fades cross a strobe) are one run
+        # one run: failing frames under a second apart (the area hovering about its limit
+        # frame to frame as fades cross a strobe)
+        groups: list[dict] = []
         for a, b in frame_runs(bridge(failing, _event_window(states)), np.zeros(states.frames, np.int32)):
             lo = max(0, a - window + 1)
             active = np.flatnonzero(events[lo:b] > 0) + lo
             first, last = (int(active[0]), int(active[-1])) if active.size else (a, b - 1)
             worst = a + int(np.argmax(count[a:b]))
-            what = "general" if kind == "flash" else "red"
-            flashers = flashing_fixtures(levels[first:last + 1], states, float(count[worst]), cfg.max_flashes)
+            # the fixtures over the flashing and a second either side: a transition the frames
+            # count at the range's edge starts (or ends) outside it in the fixture's output
+            around = levels[max(0, first - window):min(states.frames, last + 1 + window)]
+            flashers = flashing_fixtures(around, states, float(count[worst]), cfg.max_flashes)
+            cue = states.cue_name(first)
+            cause = tuple(x for x, _ in flashers)
+            run = {"first": first, "last": last, "worst": worst, "flashers": flashers, "cue": cue, "bursts": 1}
+            prev = groups[-1] if groups else None
+            if prev is not None and prev["cue"] == cue and cause and prev["cause"] == cause:
+                prev["last"], prev["bursts"] = last, prev["bursts"] + 1
+                if count[worst] > count[prev["worst"]] or (count[worst] == count[prev["worst"]]
+                                                           and area[worst] > area[prev["worst"]]):
+                    prev["worst"], prev["flashers"] = worst, flashers
+                continue
+            run["cause"] = cause
+            groups.append(run)
+        what = "general" if kind == "flash" else "red"
+        field_text = "a third of the frame's width and height" if cfg.window == "wcag" else "the frame"
+        for g in groups:
+            first, last, worst, flashers = g["first"], g["last"], g["worst"], g["flashers"]
             names = ", ".join(f"{states.fixtures[x].id} {rate:.1f}/s" for x, rate in flashers[:8])
             more = f" and {len(flashers) - 8} more" if len(flashers) > 8 else ""
-            field_text = "a third of the frame's width and height" if cfg.window == "wcag" else "the frame"
+            bursts = (f", in {g['bursts']} bursts from {first / states.fps:.1f} s to {(last + 1) / states.fps:.1f} s"
+                      if g["bursts"] > 1 else "")
             out.append(Problem(
-                kind, cfg.severity, states.cue_name(first), first / states.fps, (last + 1) / states.fps,
+                kind, cfg.severity, g["cue"], first / states.fps, (last + 1) / states.fps,
                 f"{what} flashing at {count[worst]:.1f} flashes/s (more than {cfg.max_flashes} in a second) "
-                f"over {100 * area[worst]:.0f} % of {field_text} (limit {100 * cfg.area_fraction:g} %)"
+                f"over {100 * area[worst]:.0f} % of {field_text} (limit {100 * cfg.area_fraction:g} %){bursts}"
                 + (f"; output flashing at that rate: {names}{more}" if flashers else ""),
                 fixture=states.fixtures[flashers[0][0]].id if flashers else None,
                 measured=round(float(count[worst]), 3), limit=float(cfg.max_flashes), frame=worst, unit="flashes/s",

@@ -18,7 +18,7 @@ import pytest
 from synthetic import make_floor_venue
 
 from showrender.checks import parse_checks, run_checks
-from showrender.checks.images import output_flash_rate
+from showrender.checks.images import output_flash_rate, peak_flash_rate
 from showrender.checks.states import CueSpan, FixtureInfo, StatesBuilder
 from showrender.model.look import LightState
 from showrender.pipeline.render import load_venue
@@ -35,15 +35,16 @@ def venue(tmp_path_factory):
                                        lights=[("FRONT", (0.0, -4.0, 4.0))] + RING))
 
 
-def show(n: int, hz: float, exposure: float, level: float = 40.0):
-    """Cue 1: the front light alone (2 s); cue 2: n ring fixtures strobing at hz over it (3 s); cue 3: cue 1."""
+def show(n: int, hz: float, exposure: float, level: float = 40.0, seconds: float = 3.0):
+    """Cue 1: the front light alone (2 s); cue 2: n ring fixtures strobing at hz over it (``seconds``);
+    cue 3: cue 1."""
     fixtures = [FixtureInfo("front", "FRONT", 40.0)] + [FixtureInfo(f"s{i}", f"S{i}", 40.0) for i in range(8)]
     b = StatesBuilder(FPS, fixtures, exposure_ev=exposure, name="strobe")
     front = LightState(intensity=8.0, aim=(0.0, 0.0, 0.0), field_angle_deg=60, softness=0.2)
     spans = []
-    for cue, seconds, strobing in (("1", 2.0, 0), ("2", 3.0, n), ("3", 2.0, 0)):
+    for cue, length, strobing in (("1", 2.0, 0), ("2", seconds, n), ("3", 2.0, 0)):
         start = b.frames
-        for i in range(round(seconds * FPS)):
+        for i in range(round(length * FPS)):
             t = (start + i) / FPS
             states = {"front": front}
             for k in range(strobing):
@@ -84,6 +85,43 @@ def test_eight_fixtures_at_10_hz_flash_and_are_named(venue):
     assert flash[0].fixture is not None and all(f"s{k}" in flash[0].message for k in range(8))
 
 
+STROBE_3_HZ_DMX = 1.0 + 17 * 19 / 159  # 3 Hz asked of generic/moving-spot (1-20 Hz over DMX 64-223): DMX 81
+
+
+@pytest.mark.parametrize("n", [4, 8])
+def test_a_strobe_one_dmx_step_above_3_hz_is_one_problem_naming_it(venue, n):
+    """3 Hz through generic/moving-spot's strobe channel is DMX 81, 3.031 Hz: six transitions in
+    most seconds, seven in some (WCAG fails those: more than three flashes, six transitions, in
+    one second). One cause in one cue is one problem, naming the fixtures by their output's
+    peak in one second, as the frames count it (their mean rate is 3.0, not above 3)."""
+    flash = [p for p in problems(venue, show(n, STROBE_3_HZ_DMX, -6.0, seconds=20.0), {}) if p.kind == "flash"]
+    assert len(flash) == 1, [p.message for p in flash]
+    assert flash[0].cue == "2" and flash[0].measured == 3.5
+    assert flash[0].fixture in {f"s{k}" for k in range(n)}, flash[0].message
+    assert f"s{n - 1} 3.5/s" in flash[0].message
+
+
+def test_the_benchmarks_strobe_cue_is_one_flash_problem(tmp_path):
+    """bench/bench_check.py's show, its third cue strobing (spot1 on SR, as in its sixth): aimed at the performers' bodies,
+    spot1's pool (at 3 Hz asked, 3.031 Hz played) fails WCAG in bursts a frame-rate beat
+    apart (19 in the 57 s hold): one problem naming spot1, the bursts counted."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from bench_check import write_project
+
+    from showrender.checks.show_input import load_for_check
+
+    show_file = write_project(tmp_path, 3, 30, 640, 360, strobe_cues=(2,))
+    loaded, prep, states, timeline, config = load_for_check(show_file)
+    assert states.strobe_hz.max() == pytest.approx(STROBE_3_HZ_DMX, abs=1e-4)
+    found = run_checks(prep.venue, states, config).problems
+    flash = [p for p in found if p.kind == "flash"]
+    assert len(flash) == 1, [p.message for p in flash]
+    assert flash[0].cue == "3" and flash[0].fixture == "spot1" and "bursts" in flash[0].message, flash[0].message
+
+
 def test_a_dark_frame_strobe_is_judged_by_its_average(venue):
     """A strobe whose pulses light C to 2x min_lux and whose dark frames leave it near 0:
     the average (about min_lux x 1) passes; a min_lux above the average fails once."""
@@ -101,3 +139,12 @@ def test_output_flash_rate_counts_pairs_of_transitions():
     assert output_flash_rate(square, FPS) == pytest.approx(5.0, abs=0.5)
     assert output_flash_rate(np.ones(90), FPS) == 0.0
     assert output_flash_rate(0.5 + 0.02 * square, FPS) == pytest.approx(5.0, abs=0.5)  # relative to its own range
+
+
+def test_peak_flash_rate_is_the_most_in_one_second():
+    t = np.arange(600) / FPS
+    hz = 1.0 + 17 * 19 / 159  # 3.031 Hz: six transitions in most seconds, seven in some
+    square = ((t * hz) % 1.0 < 0.5).astype(float)
+    assert output_flash_rate(square, FPS) == pytest.approx(hz, abs=0.05)
+    assert peak_flash_rate(square, FPS) == 3.5
+    assert peak_flash_rate(((t * 3.0) % 1.0 < 0.5).astype(float), FPS) == 3.0
