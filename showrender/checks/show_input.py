@@ -60,6 +60,33 @@ def resolve_in_venue(show: Show, venue: Path) -> Show:
     return dataclasses.replace(show, venue=venue, marks=spec.marks, cues=tuple(cues))
 
 
+def open_gobo_cues(show: Show, prep) -> list[str]:
+    """One line per cue level that asks for a gobo the render cannot show: a slot of the
+    fixture's wheel with no image in its profile and none of its name in the venue's gobos
+    (the render shows an open beam there: the pattern the desk will project is unknown).
+    Each names the show file, the cue's line, the cue, the fixture, the gobo and the venue's
+    gobos, so ``show check`` says it before a render."""
+    from showrender.dmx.model import imageless_gobo_slots
+
+    venue_gobos = set(prep.venue.spec.gobos)
+    known = ", ".join(sorted(venue_gobos)) or "none"
+    profile_of = {fx.id: fx.profile for fx in show.patch}
+    out = []
+    for cue in show.cues:
+        for fid, lv in cue.levels.items():
+            model = prep.rig.models.get(fid)
+            if lv.gobo is None or model is None or lv.gobo in venue_gobos:
+                continue
+            wanted = lv.gobo.strip().lower()
+            if any(label.lower() == wanted for _, _, label in imageless_gobo_slots(model.profile)):
+                where = f"{show.path}: line {cue.line}" if cue.line else str(show.path)
+                out.append(f"{where}: cue {cue.number_text}: {fid}: gobo {lv.gobo!r} has no image (not in "
+                           f"{profile_of.get(fid, 'its profile')} nor the "
+                           f"venue's gobos: {known}): it renders as an open beam; add \"{lv.gobo}\": "
+                           f"\"gobos/<file>.png\" to venue.json's gobos or pick another")
+    return out
+
+
 def cue_spans(segments) -> list[CueSpan]:
     """Consecutive segments of one cue (its incoming transition, then its hold) as one span."""
     spans: list[CueSpan] = []
@@ -132,6 +159,7 @@ def load_for_check(show_path: Path, venue: Path | None = None):
     prep = prepare(show, RenderOptions(progress=False))
     config = checks_config(show)
     states, timeline = show_states(prep)
+    states.warnings += open_gobo_cues(show, prep)
     return show, prep, states, timeline, config
 
 

@@ -29,11 +29,11 @@ def _load(show: Path, allow_outside: bool):
 @_ALLOW
 def check(show: Path, allow_outside: bool) -> None:
     """Validate SHOW: schema, paths, patch, venue, profiles, cue timing. Exit 2 on the first problem."""
-    from showrender.checks.show_input import checks_config
+    from showrender.checks.show_input import checks_config, open_gobo_cues
 
     loaded, prep = _load(show, allow_outside)
     checks_config(loaded)  # the checks: section too, by the checks' own validator
-    for w in prep.warnings:
+    for w in prep.warnings + open_gobo_cues(loaded, prep):
         click.echo(f"warning: {w}")
     source = f"{len(loaded.cues)} cues" if loaded.cues else f"timeline {loaded.timeline.name}"
     click.echo(f"show ok: {loaded.name}, {len(loaded.patch)} fixtures, {source}, "
