@@ -106,3 +106,43 @@ def prep_marks():
     from showrender.formats.venue_json import read_venue_json
 
     return read_venue_json(ROOT / "venues" / "demo").marks
+
+
+# The demo figures' materials (venues/demo/bake.yaml) that are diffuse, as Rec.709 luminance
+# reflectance: for these the true illuminance of a face pixel is pi x its radiance / reflectance.
+DIFFUSE_FIGURES = {"USC": (0.7, 0.7, 0.68), "SL": (0.12, 0.2, 0.42), "KEYS": (0.12, 0.2, 0.42)}
+
+
+def test_side_light_does_not_overstate_the_face():
+    """The figure against the illuminance the render implies, light by light, from the front
+    (L21, FOH), the sides (L5, L6, booms at 1.8 m) and above (L2): where the figure is diffuse
+    (white tee at USC, denim at SL and KEYS) ``E = pi L / rho``. The side-lit marks' low
+    rendered / lux in the demo's cues (0.08-0.10 against 0.26-0.32) is their dark denim, not the
+    direction of the light: for every light the face figure is within 25 % below and 10 % above
+    the render's illuminance, and one mark's ratio varies by under 5 % between lights."""
+    from showrender.checks.states import CueSpan, FixtureInfo, StatesBuilder
+    from showrender.model.look import LightState
+    from showrender.pipeline.render import load_venue
+
+    venue = load_venue(ROOT / "venues" / "demo")
+    marks = {m.name: m for m in venue.spec.marks}
+    lights = ("L21", "L5", "L6", "L2")
+    b = StatesBuilder(30, [FixtureInfo(l, l, 1.0) for l in lights])
+    combos = []
+    for name in DIFFUSE_FIGURES:
+        aim = marks[name].aim_point(False)
+        for light in lights:
+            b.add({light: LightState(intensity=1.0, aim=aim, field_angle_deg=30, softness=0.1)})
+            combos.append((name, light))
+    states = b.build([CueSpan("1", "", 0, len(combos))])
+    lux = mark_lux(venue, states, marks=list(DIFFUSE_FIGURES))
+    pixels = rendered_faces(venue, states, list(range(len(combos))))
+    ratios: dict[str, list[float]] = {}
+    for f, (name, light) in enumerate(combos):
+        rho = float(np.dot(LUMA, DIFFUSE_FIGURES[name]))
+        implied = np.pi * pixels[f, [m.name for m in venue.spec.marks].index(name)] / rho
+        figure = float(lux.total[f, lux.marks.index(name), 1])
+        assert figure > 0.5 and 0.75 <= figure / implied <= 1.10, (name, light, figure, implied)
+        ratios.setdefault(name, []).append(figure / implied)
+    for name, r in ratios.items():
+        assert max(r) / min(r) < 1.05, (name, r)
