@@ -13,6 +13,13 @@ every tenth cue) in fog. The phases are timed in one run:
 - the rest (moves, DMX).
 
     python bench/bench_check.py [--minutes 120 --fps 30 --width 640 --height 360]
+    python bench/bench_check.py --minutes 20 --no-images --recorded   # the same show as a recording
+
+``--recorded`` plays the cue list to a ``.showrec`` at 44 Hz (``showrender show
+play``) and checks the show file pointed at it with ``timeline:`` (the desk's
+recording of the same show); ``--no-images`` skips the image checks, as
+``showrender check --no-images`` does. CPU seconds (``time.process_time``) are
+printed beside the wall seconds: the machine is shared.
 """
 
 from __future__ import annotations
@@ -77,38 +84,61 @@ def write_project(root: Path, minutes: float, fps: int, width: int, height: int,
     return show
 
 
+def record_project(show: Path, rate: float = 44.0) -> Path:
+    """The show's cue list played to ``show``'s folder as a ``.showrec`` at ``rate`` Hz, and a
+    show file beside it that plays that recording instead of the cue list."""
+    from click.testing import CliRunner
+
+    from showrender.cli.main import cli
+
+    rec = show.parent / "show.showrec"
+    r = CliRunner().invoke(cli, ["show", "play", str(show), "-o", str(rec), "--rate", str(rate)])
+    if r.exit_code != 0:
+        raise SystemExit(r.output)
+    text = show.read_text()
+    recorded = show.parent / "recorded.yaml"
+    recorded.write_text(text[:text.index("cues:\n  - ")] + "timeline: show.showrec\n")
+    return recorded
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=120.0)
     ap.add_argument("--fps", type=int, default=30)
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=360)
+    ap.add_argument("--no-images", action="store_true", help="skip the image checks (check --no-images)")
+    ap.add_argument("--recorded", action="store_true", help="check the show as a 44 Hz .showrec recording")
     args = ap.parse_args()
     from showrender.checks.run import run_checks
     from showrender.checks.show_input import load_for_check
 
     with tempfile.TemporaryDirectory() as tmp:
         show = write_project(Path(tmp), args.minutes, args.fps, args.width, args.height)
-        t0 = time.perf_counter()
+        if args.recorded:
+            show = record_project(show)
+        t0, c0 = time.perf_counter(), time.process_time()
         loaded, prep, states, timeline, config = load_for_check(show)
-        t_play = time.perf_counter() - t0
-        t1 = time.perf_counter()
+        t_play, c_play = time.perf_counter() - t0, time.process_time() - c0
+        t1, c1 = time.perf_counter(), time.process_time()
         report = run_checks(prep.venue, states, config, timeline=timeline, patch=loaded.patch,
-                            models=prep.rig.models, check_gaps=False)
-        t_run = time.perf_counter() - t1
+                            models=prep.rig.models, check_gaps=args.recorded, images=not args.no_images)
+        t_run, c_run = time.perf_counter() - t1, time.process_time() - c1
     s = report.summary()
     total = t_play + t_run
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, checks on {config.images.threads} torch thread(s), torch {torch.__version__}, "
           f"{platform.python_implementation()} {platform.python_version()}")
-    print(f"show: {s['frames']} frames at {args.fps} fps ({s['duration_s'] / 60:.1f} min), {s['cues']} cues, "
-          f"venue {args.width}x{args.height}, images at 1/{report.scan.factor} "
-          f"({prep.venue.width // report.scan.factor}x{prep.venue.height // report.scan.factor}), fog 4 steps")
+    images = (f"images at 1/{report.scan.factor} ({prep.venue.width // report.scan.factor}x"
+              f"{prep.venue.height // report.scan.factor}), fog 4 steps" if report.scan else "no images")
+    print(f"show: {s['frames']} frames at {args.fps} fps ({s['duration_s'] / 60:.1f} min), {s['cues']} cues"
+          f"{' (recorded at 44 Hz)' if args.recorded else ''}, venue {args.width}x{args.height}, {images}")
     print(f"distinct fixture states: {len(states.states) - 1}; one-light renders: {s['rendered_frames']}")
     print("phase            seconds")
-    print(f"playback/states  {t_play:8.1f}")
+    print(f"playback/states  {t_play:8.1f}  (CPU {c_play:.1f} s)")
     for k, v in report.timings.items():
         print(f"{k:<16} {v:8.1f}")
-    print(f"total            {total:8.1f}  ({s['duration_s'] / total:.0f}x faster than real time)")
+    print(f"total            {total:8.1f}  (CPU {c_play + c_run:.1f} s; {s['duration_s'] / total:.0f}x faster than "
+          f"real time); load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"problems: {s['by_kind']}")
 
 

@@ -75,91 +75,125 @@ def dmx_faults(timeline, patch: list[PatchedFixture], models: dict[str, FixtureM
     """Gaps, unpatched data, reserved values and fixtures without data (module docstring).
 
     One pass over the frames (``timeline`` as :func:`level_frames` takes it), so a
-    streamed recording is checked in memory that does not grow with its length.
+    streamed recording is checked in memory that does not grow with its length; a
+    :class:`DmxScan` already fed the frames (``showrender check`` feeds it from the one
+    pass that also samples the states) is finished instead of reading them again.
     """
+    if isinstance(timeline, DmxScan):
+        return timeline.finish(cue_at, end_s)
     if not cfg.enabled:
         return []
     frames, markers = level_frames(timeline)
-    footprint = {fx.id: models[fx.id].mode.footprint for fx in patch if fx.id in models}
-    tables = {fx.id: reserved_ranges(models[fx.id]) for fx in patch if cfg.reserved and fx.id in models}
-    watch: dict[int, list[PatchedFixture]] = {}
-    for fx in patch:
-        if tables.get(fx.id):
-            watch.setdefault(fx.universe, []).append(fx)
-    reserved = {fx.id: _ReservedScan(fx, models[fx.id], tables[fx.id]) for fs in watch.values() for fx in fs}
-    state: dict[int, _Universe] = {fx.universe: _Universe() for fx in patch}
-    silences = []
-    t0 = None
+    scan = DmxScan(patch, models, cfg)
     for f in frames:
-        if t0 is None:
-            t0 = f.t_us
-        t = (f.t_us - t0) / 1e6
-        u = state.setdefault(f.universe, _Universe())
-        if t - u.last_s > cfg.max_gap_s:
-            silences.append((u.last_s, t, f.universe))
+        scan.add(f)
+    scan.markers = markers
+    return scan.finish(cue_at, end_s)
+
+
+class DmxScan:
+    """The DMX-fault pass, fed one level frame at a time in time order (:meth:`add`), then
+    :meth:`finish`\ ed into problems; ``markers``: the recording's gap markers (a streamed
+    file's are complete once its frames are). Memory is O(universes x slots)."""
+
+    def __init__(self, patch: list[PatchedFixture], models: dict[str, FixtureModel], cfg: DmxConfig):
+        self.patch, self.cfg = list(patch), cfg
+        self.footprint = {fx.id: models[fx.id].mode.footprint for fx in patch if fx.id in models}
+        tables = {fx.id: reserved_ranges(models[fx.id]) for fx in patch if cfg.reserved and fx.id in models}
+        self.watch: dict[int, list[PatchedFixture]] = {}
+        for fx in patch:
+            if tables.get(fx.id):
+                self.watch.setdefault(fx.universe, []).append(fx)
+        self.reserved = {fx.id: _ReservedScan(fx, models[fx.id], tables[fx.id])
+                         for fs in self.watch.values() for fx in fs}
+        self.state: dict[int, _Universe] = {fx.universe: _Universe() for fx in patch}
+        self.silences: list = []
+        self.t0: int | None = None
+        self.markers: list[Gap] = []
+
+    def add(self, f: Frame) -> None:
+        """The next level frame of the recording (times must not go back)."""
+        if not self.cfg.enabled:
+            return
+        if self.t0 is None:
+            self.t0 = f.t_us
+        t = (f.t_us - self.t0) / 1e6
+        u = self.state.get(f.universe)
+        if u is None:
+            u = self.state[f.universe] = _Universe()
+        if t - u.last_s > self.cfg.max_gap_s:
+            self.silences.append((u.last_s, t, f.universe))
         u.last_s = u.final_s = t
         u.frames += 1
-        u.longest = max(u.longest, len(f.slots))
+        if len(f.slots) > u.longest:
+            u.longest = len(f.slots)
         value = int.from_bytes(f.slots.ljust(MAX_SLOTS, b"\0")[:MAX_SLOTS], "big")
         if value & ~u.seen:  # new bits: some slots may be non-zero for the first time
             fresh = np.frombuffer((value & ~u.seen).to_bytes(MAX_SLOTS, "big"), dtype=np.uint8) > 0
             u.first_s[fresh & np.isinf(u.first_s)] = t
             u.seen |= value
-        for fx in watch.get(f.universe, ()):
-            reserved[fx.id].add(f.slots, t)
-    t0 = 0 if t0 is None else t0
-    sec = lambda t_us: (t_us - t0) / 1e6  # noqa: E731
-    last = max((u.final_s for u in state.values() if u.frames), default=0.0)
-    end = max(end_s if end_s is not None else 0.0, last)
-    out: list[Problem] = []
+        for fx in self.watch.get(f.universe, ()):
+            self.reserved[fx.id].add(f.slots, t)
 
-    # gaps: between frames (above), after each universe's last frame, and the recorder's markers
-    for number, u in state.items():
-        if u.frames and end > u.final_s and end - u.final_s > cfg.max_gap_s:
-            silences.append((u.final_s, end, number))
-    for g in markers:
-        silences.append((sec(g.start_us), sec(g.end_us), g.universe if g.universe is not None else "all"))
-    for a, b, tags in _merge(silences):
-        us = sorted({str(t) for t in tags})
-        out.append(Problem(
-            "dmx_gap", cfg.severity, cue_at(a), a, b,
-            f"no DMX for {b - a:.2f} s (universe {', '.join(us)}; limit {cfg.max_gap_s:g} s)",
-            measured=round(b - a, 6), limit=cfg.max_gap_s, unit="s",
-        ))
+    def finish(self, cue_at: Callable[[float], str | None] = lambda t: None,
+               end_s: float | None = None) -> list[Problem]:
+        cfg, patch, state, footprint = self.cfg, self.patch, self.state, self.footprint
+        if not cfg.enabled:
+            return []
+        silences = list(self.silences)
+        t0 = 0 if self.t0 is None else self.t0
+        sec = lambda t_us: (t_us - t0) / 1e6  # noqa: E731
+        last = max((u.final_s for u in state.values() if u.frames), default=0.0)
+        end = max(end_s if end_s is not None else 0.0, last)
+        out: list[Problem] = []
 
-    # unpatched data: slots that ever carried a level where no fixture is patched
-    patched = {number: np.zeros(MAX_SLOTS, dtype=bool) for number in state}
-    for fx in patch:
-        n = footprint.get(fx.id, 1)
-        patched[fx.universe][fx.address - 1: fx.address - 1 + n] = True
-    for number in sorted(state):
-        u = state[number]
-        nonzero = np.isfinite(u.first_s)
-        for lo, hi in _runs(nonzero & ~patched[number]):
-            first = float(u.first_s[lo:hi + 1].min())
+        # gaps: between frames (add), after each universe's last frame, and the recorder's markers
+        for number, u in state.items():
+            if u.frames and end > u.final_s and end - u.final_s > cfg.max_gap_s:
+                silences.append((u.final_s, end, number))
+        for g in self.markers:
+            silences.append((sec(g.start_us), sec(g.end_us), g.universe if g.universe is not None else "all"))
+        for a, b, tags in _merge(silences):
+            us = sorted({str(t) for t in tags})
             out.append(Problem(
-                "unpatched_data", "warning", cue_at(first), first, u.final_s,
-                f"universe {number} addresses {lo + 1}..{hi + 1} carry levels but no fixture is patched there",
-                measured=float(lo + 1), limit=None, unit="address",
+                "dmx_gap", cfg.severity, cue_at(a), a, b,
+                f"no DMX for {b - a:.2f} s (universe {', '.join(us)}; limit {cfg.max_gap_s:g} s)",
+                measured=round(b - a, 6), limit=cfg.max_gap_s, unit="s",
             ))
 
-    # fixtures without data
-    for fx in patch:
-        n = footprint.get(fx.id, 1)
-        u = state[fx.universe]
-        if not u.frames:
-            why = f"universe {fx.universe} never appears in the DMX"
-        elif u.longest < fx.address - 1 + n:
-            why = f"universe {fx.universe} frames have at most {u.longest} slots, the fixture needs {fx.address - 1 + n}"
-        else:
-            continue
-        out.append(Problem("no_data", cfg.severity, None, 0.0, end, f"{fx.id} never receives data: {why}",
-                           fixture=fx.id, unit=""))
+        # unpatched data: slots that ever carried a level where no fixture is patched
+        patched = {number: np.zeros(MAX_SLOTS, dtype=bool) for number in state}
+        for fx in patch:
+            n = footprint.get(fx.id, 1)
+            patched[fx.universe][fx.address - 1: fx.address - 1 + n] = True
+        for number in sorted(state):
+            u = state[number]
+            nonzero = np.isfinite(u.first_s)
+            for lo, hi in _runs(nonzero & ~patched[number]):
+                first = float(u.first_s[lo:hi + 1].min())
+                out.append(Problem(
+                    "unpatched_data", "warning", cue_at(first), first, u.final_s,
+                    f"universe {number} addresses {lo + 1}..{hi + 1} carry levels but no fixture is patched there",
+                    measured=float(lo + 1), limit=None, unit="address",
+                ))
 
-    for fx in patch:
-        if fx.id in reserved:
-            out += reserved[fx.id].problems(cue_at)
-    return out
+        # fixtures without data
+        for fx in patch:
+            n = footprint.get(fx.id, 1)
+            u = state[fx.universe]
+            if not u.frames:
+                why = f"universe {fx.universe} never appears in the DMX"
+            elif u.longest < fx.address - 1 + n:
+                why = f"universe {fx.universe} frames have at most {u.longest} slots, the fixture needs {fx.address - 1 + n}"
+            else:
+                continue
+            out.append(Problem("no_data", cfg.severity, None, 0.0, end, f"{fx.id} never receives data: {why}",
+                               fixture=fx.id, unit=""))
+
+        for fx in patch:
+            if fx.id in self.reserved:
+                out += self.reserved[fx.id].problems(cue_at)
+        return out
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -102,50 +102,87 @@ def cue_spans(segments) -> list[CueSpan]:
     return [s if s.hold_start is not None else dataclasses.replace(s, hold_start=s.stop) for s in spans]
 
 
-def show_states(prep, progress=None) -> tuple[ShowStates, Timeline]:
-    """Every frame of a prepared show, and the DMX that produced it as a timeline (the
-    recording itself for a recorded show, a ``.showrec`` open for streaming; one frame
-    per change for a cue list)."""
-    from showrender.pipeline.playback import open_timeline
+def show_states(prep, progress=None, dmx=None) -> tuple[ShowStates, object]:
+    """Every frame of a prepared show, and the DMX that produced it: for a cue list a
+    timeline of one frame per change; for a recording the recording itself (a ``.showrec``
+    open for streaming), or with ``dmx`` given, a :class:`~showrender.checks.dmx.DmxScan`
+    already fed every frame.
+
+    ``dmx``: (patch, models, DmxConfig) for a recording: the hold split (when ``prepare``
+    left it, ``RenderOptions(split=False)``), the per-frame states and the DMX-fault scan
+    then share **one** decode of the file, where each used to read it again."""
+    from showrender.pipeline.playback import open_timeline, split_states
 
     show, rig = prep.show, prep.rig
     pass_cd = {l.id: l.pass_intensity for l in prep.venue.spec.lights}
     fixtures = [FixtureInfo(fx.id, fx.light if fx.light in pass_cd else None) for fx in show.patch]
     builder = StatesBuilder(prep.fps, fixtures, show.fog, show.exposure_ev, show.name)
     frames: list[Frame] = []
-    prev, live = None, True
-    for i in range(prep.frame_count):
-        t = i / prep.fps
-        levels = prep.state_at(t)
-        if prev is not None and not live and levels == prev:
-            builder.repeat()
-            continue
-        if levels != prev and show.cues:
-            frames += [Frame(int(round(t * 1e6)), u, bytes(s), source="showrender:playback")
-                       for u, s in sorted(levels.items())]
-        prev, live = levels, rig.is_live(levels)
-        look = rig.look(levels, t)
-        states, out, strobe = {}, {}, {}
-        for fx in show.patch:
-            beam = rig.beam(fx.id, rig.fixture_slots(levels, fx))
-            if beam.shutter == "strobe" and beam.intensity > 0 and beam.strobe_hz:
-                strobe[fx.id] = float(beam.strobe_hz)
-            if fx.light in look.lights:
-                state = look.lights[fx.light]
-                full = beam.output_cd / pass_cd[fx.light]
-            else:  # not in this venue: its output as a fraction, for the DMX and move checks
-                state = beam.to_light_state(1.0, t)
-                state = dataclasses.replace(state, intensity=state.intensity / max(beam.output_cd, 1e-30))
-                full = 1.0
-            states[fx.id] = state
-            out[fx.id] = state.intensity / full * max(state.color) if full > 0 else 0.0
-        builder.add(states, out, strobe)
-        if progress is not None and i % 2000 == 0:
-            progress(i, prep.frame_count)
+    scan = None
+    state_at = prep.state_at
+    if not show.cues and dmx is not None and hasattr(prep.source, "tap"):
+        from showrender.checks.dmx import DmxScan
+
+        scan = DmxScan(*dmx)
+        prep.source.tap = scan.add
+
+    def frame_levels():
+        """The frames' DMX in order, each turned into its states as it passes."""
+        prev, live = None, True
+        for i in range(prep.frame_count):
+            t = i / prep.fps
+            levels = state_at(t)
+            if prev is not None and not live and levels == prev:
+                builder.repeat()
+                yield levels
+                continue
+            if levels != prev and show.cues:
+                frames.extend(Frame(int(round(t * 1e6)), u, bytes(s), source="showrender:playback")
+                              for u, s in sorted(levels.items()))
+            prev, live = levels, rig.is_live(levels)
+            _add_frame(builder, rig, show, pass_cd, levels, t)
+            if progress is not None and i % 2000 == 0:
+                progress(i, prep.frame_count)
+            yield levels
+
+    if not show.cues and not prep.segments and prep.frame_count:
+        # the hold split of the same pass (prepare left it to us), over the patched slots
+        spans = [(fx.universe, fx.address - 1, fx.address - 1 + rig.models[fx.id].mode.footprint) for fx in show.patch]
+        prep.segments = split_states(frame_levels(), prep.fps, show.render.min_hold_s,
+                                     lambda state: tuple(state[u][a:b] for u, a, b in spans))
+        prep.warnings += getattr(getattr(prep.source, "timeline", None), "warnings", [])
+    else:
+        for _ in frame_levels():
+            pass
+    if scan is not None:
+        prep.source.drain()
+        prep.source.tap = None
+        scan.markers = prep.source.gaps
     result = builder.build(cue_spans(prep.segments))
     result.warnings = list(prep.warnings)
-    timeline = Timeline(frames=frames) if show.cues else open_timeline(show.timeline)
-    return result, timeline
+    if show.cues:
+        return result, Timeline(frames=frames)
+    return result, (scan if scan is not None else open_timeline(show.timeline))
+
+
+def _add_frame(builder: StatesBuilder, rig, show: Show, pass_cd: dict, levels, t: float) -> None:
+    """One frame's DMX through the rig to every fixture's state, output and strobe rate."""
+    look = rig.look(levels, t)
+    states, out, strobe = {}, {}, {}
+    for fx in show.patch:
+        beam = rig.beam(fx.id, rig.fixture_slots(levels, fx))
+        if beam.shutter == "strobe" and beam.intensity > 0 and beam.strobe_hz:
+            strobe[fx.id] = float(beam.strobe_hz)
+        if fx.light in look.lights:
+            state = look.lights[fx.light]
+            full = beam.output_cd / pass_cd[fx.light]
+        else:  # not in this venue: its output as a fraction, for the DMX and move checks
+            state = beam.to_light_state(1.0, t)
+            state = dataclasses.replace(state, intensity=state.intensity / max(beam.output_cd, 1e-30))
+            full = 1.0
+        states[fx.id] = state
+        out[fx.id] = state.intensity / full * max(state.color) if full > 0 else 0.0
+    builder.add(states, out, strobe)
 
 
 def load_for_check(show_path: Path, venue: Path | None = None):
@@ -156,9 +193,10 @@ def load_for_check(show_path: Path, venue: Path | None = None):
     show = read_show(show_path)
     if venue is not None:
         show = resolve_in_venue(show, Path(venue).resolve())
-    prep = prepare(show, RenderOptions(progress=False))
+    prep = prepare(show, RenderOptions(progress=False, split=False))
     config = checks_config(show)
-    states, timeline = show_states(prep)
+    dmx = (list(show.patch), prep.rig.models, config.dmx) if show.timeline is not None else None
+    states, timeline = show_states(prep, dmx=dmx)
     states.warnings += open_gobo_cues(show, prep)
     return show, prep, states, timeline, config
 

@@ -303,15 +303,24 @@ class TimelineSampler:
     blocks are decoded as the time reaches them and dropped once passed, so
     a render of a 2-hour recording holds a few blocks, not 1.3 million
     frames. Universes the patch uses but the recording lacks are all zeros.
+
+    ``tap``, when set (before the first :meth:`state_at`), is called with every
+    level frame as the pass reaches it, and :meth:`drain` feeds it the frames
+    after the last sampled time: a second consumer (``showrender check``'s DMX
+    faults) reads the same decode instead of decoding the file again. ``gaps``
+    collects a streamed file's gap markers as its blocks are decoded.
     """
 
     def __init__(self, timeline, universes: Iterable[int]):
         from showrender.formats.showrec import ShowrecReader
 
+        self.timeline = timeline
+        self.tap: Callable[[Frame], None] | None = None
+        self.gaps: list = [] if isinstance(timeline, ShowrecReader) else list(getattr(timeline, "gaps", ()))
         if isinstance(timeline, ShowrecReader):
             reader = timeline
-            self._open = lambda: (f for f in time_ordered(reader) if f.is_levels)
-            first = next(self._open(), None)
+            self._open = lambda: (f for f in time_ordered(reader, self._pass_gaps()) if f.is_levels)
+            first = next((f for f in time_ordered(reader) if f.is_levels), None)
             self.t0 = first.t_us if first is not None else 0
             self.t_end = max((f.t_us for f in _last_level_frames(reader)), default=self.t0)
         else:
@@ -321,6 +330,10 @@ class TimelineSampler:
             self.t_end = frames[-1].t_us if frames else 0
         self.universes = sorted(set(universes))
         self._restart()
+
+    def _pass_gaps(self) -> list:
+        self.gaps = []  # a new pass gathers the markers again
+        return self.gaps
 
     def _restart(self) -> None:
         self._frames = self._open()
@@ -339,12 +352,22 @@ class TimelineSampler:
         if self._last_t is not None and t_us < self._last_t:
             self._restart()
         self._last_t = t_us
+        tap = self.tap
         while self._pending is not None and self._pending.t_us <= t_us:
             f = self._pending
             self._latest[(f.universe, f.source)] = f
+            if tap is not None:
+                tap(f)
             self._pending = next(self._frames, None)
         merged = merge_state(self._latest.values(), t_us).levels
         return {u: bytes(merged.get(u, b"")).ljust(MAX_SLOTS, b"\0")[:MAX_SLOTS] for u in self.universes}
+
+    def drain(self) -> None:
+        """Feed :attr:`tap` the level frames the samples have not reached (the pass's end)."""
+        while self._pending is not None:
+            if self.tap is not None:
+                self.tap(self._pending)
+            self._pending = next(self._frames, None)
 
 
 def time_ordered(reader, gaps: list | None = None) -> Iterator[Frame]:

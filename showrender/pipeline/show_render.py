@@ -101,6 +101,8 @@ class RenderOptions:
     part: tuple[int, int] | None = None  # (I, N): only the I-th of N parts (whole units), no movie
     assemble: bool = False  # movie, contact sheet and manifest from finished parts; renders nothing
     connect_timeout_s: float = 20.0  # reaching a --scheduler
+    split: bool = True  # False: a recording's hold split is left to the caller (segments [], the
+    # timeline's warnings not yet added): showrender check splits in its one pass over the file
 
 
 @dataclass
@@ -217,6 +219,8 @@ def prepare(show: Show, opts: RenderOptions) -> Prepared:
     def patched(state):  # only the patched slots decide holds
         return tuple(state[u][a:b] for u, a, b in fixtures)
 
+    if not opts.split:
+        return Prepared(show, venue, rig, fps, count, [], sampler.state_at, warnings, sampler)
     segments = split_states((sampler.state_at(i / fps) for i in range(count)), fps, show.render.min_hold_s, patched)
     warnings += timeline.warnings  # a streamed file's are all known once the split has read it
     return Prepared(show, venue, rig, fps, count, segments, sampler.state_at, warnings, sampler)

@@ -2,7 +2,7 @@
 
 The issue's case: in such a venue DSC's face read 0 lux for all of cue 4
 while the render showed the singer lit. Here the singer's figure and the
-DSC mark move together (1.5 m to stage left, 0.6 m downstage), the venue
+DSC mark move together (1 m to stage right, 1.4 m downstage: there the code before the performer sampling read 0 lux on the face for all of cue 4, the issue's finding), the venue
 is baked with Mitsuba at half the demo's size, and the show is checked
 there as ``showrender check cues/demo.yaml --venue OTHER`` does (every
 ``aim: DSC`` re-solved at the moved mark): DSC's face figure in cue 4
@@ -28,7 +28,7 @@ from showrender.cli.main import cli  # noqa: E402
 
 from .test_performer import ROOT, demo_show, rendered_faces  # noqa: E402
 
-MOVED = (1.5, -1.2, 0.0)
+MOVED = (-1.0, -2.0, 0.0)
 
 
 def bake_moved_venue(folder: Path) -> Path:
