@@ -523,6 +523,19 @@ class ShowrecReader:
         ``max_showrec_block_bytes``: a block cannot make the reader allocate
         more than the limit, whatever its bytes say.
         """
+        got = self._payload(info)
+        if got is None:
+            return [], [], []
+        raw, records, where = got
+        try:
+            return _decode_records(raw, records)
+        except (ValueError, UnicodeDecodeError) as err:
+            self.warnings.append(f"{self.path}: {where}: {err}; block skipped")
+            return [], [], []
+
+    def _payload(self, info: BlockInfo) -> tuple[bytes, int, str] | None:
+        """One block's checked, inflated payload, its record count and a name for messages;
+        None (with a warning) for a damaged block (:meth:`read_block`)."""
         self.decoded_blocks += 1
         f = self._file
         f.seek(info.offset)
@@ -530,32 +543,32 @@ class ShowrecReader:
         where = f"block at offset {info.offset}"
         if len(head) < BLOCK_HEAD.size or head[:4] != BLOCK_MAGIC:
             self.warnings.append(f"{self.path}: {where}: no block header there, block skipped")
-            return [], [], []
+            return None
         (_, number, _, _, records, stored, raw_len, crc, nu, _) = BLOCK_HEAD.unpack(head)
         rest = f.read(4 * nu + 4)
         where = f"block {number} at offset {info.offset}"
         if len(rest) < 4 * nu + 4 or CRC.unpack(rest[-4:])[0] != zlib.crc32(head + rest[:-4]):
             self.warnings.append(f"{self.path}: {where}: header checksum does not match, block skipped")
-            return [], [], []
+            return None
         if stored > self._size - f.tell():
             self.warnings.append(f"{self.path}: {where}: payload of {stored:,} bytes runs past the end "
                                  f"of the file, block skipped")
-            return [], [], []
+            return None
         if raw_len > limit("max_showrec_block_bytes"):
             raise self._error(where, over("max_showrec_block_bytes", f"a block of {raw_len:,} bytes decompressed"))
         payload = f.read(stored)
         if zlib.crc32(payload) != crc:
             self.warnings.append(f"{self.path}: {where}: checksum does not match, block skipped")
-            return [], [], []
+            return None
         try:
             inflate = zlib.decompressobj()
             raw = inflate.decompress(payload, raw_len + 1)
             if len(raw) != raw_len or not inflate.eof:
                 raise ValueError(f"does not inflate to the {raw_len} bytes its header says")
-            return _decode_records(raw, records)
-        except (zlib.error, ValueError, UnicodeDecodeError) as err:
+        except (zlib.error, ValueError) as err:
             self.warnings.append(f"{self.path}: {where}: {err}; block skipped")
-            return [], [], []
+            return None
+        return raw, records, where
 
     def iter_blocks(self, start_us: int | None = None, end_us: int | None = None
                     ) -> Iterator[tuple[list[Frame], list[Gap], list[Count]]]:
@@ -640,17 +653,51 @@ class ShowrecReader:
 
     def summary(self) -> dict:
         """``timeline info``'s data (see :class:`~showrender.model.timeline.TimelineSummary`),
-        streamed block by block: memory does not grow with the recording."""
+        streamed block by block: memory does not grow with the recording.
+
+        The records are walked without building frames (:func:`_summarize_records`: a
+        frame's time and source, a full frame's slots, a delta frame's runs), about 5x
+        faster than decoding them. That holds where every universe's level frames come in
+        time order, as a recording's do; a file whose blocks overlap in time or whose frames
+        go back (an imported capture's reordered packets) is summarised from the time-
+        ordered frames instead, with the same result."""
+        names = sacn_source_names(self.meta)
         acc = TimelineSummary()
-        gaps: list[Gap] = []
+        block_gaps: list[list[Gap]] = []
         counts: list[Count] = []
+        warned, last_t = len(self.warnings), {}
+        try:
+            # blocks in file order (a recorder's gap marker, written when the device came
+            # back, makes its block start earlier than the one before: no matter here)
+            for info in self.blocks:
+                block_gaps.append([])
+                got = self._payload(info)
+                if got is None:
+                    continue
+                raw, records, _ = got
+                try:
+                    _summarize_records(raw, records, acc, last_t, block_gaps[-1], counts)
+                except (ValueError, UnicodeDecodeError):
+                    raise _Unordered from None  # the frame decoder names the damage
+            # the markers in the order the time-ordered pass meets them (blocks by first time)
+            order = sorted(range(len(self.blocks)), key=lambda k: self.blocks[k].first_us)
+            for k in order:
+                for g in block_gaps[k]:
+                    acc.add_gap(g)
+            for c in counts:
+                acc.add_count(c)
+            return {**acc.result(names), "closed_cleanly": self.closed_cleanly}
+        except _Unordered:
+            del self.warnings[warned:]
+        acc = TimelineSummary()
+        gaps, counts = [], []
         for fr in self.iter_time_ordered(gaps, counts):
             acc.add_frame(fr)
         for g in gaps:
             acc.add_gap(g)
         for c in counts:
             acc.add_count(c)
-        return {**acc.result(sacn_source_names(self.meta)), "closed_cleanly": self.closed_cleanly}
+        return {**acc.result(names), "closed_cleanly": self.closed_cleanly}
 
     def timeline(self) -> Timeline:
         tl = Timeline(meta=dict(self.meta))
@@ -810,6 +857,119 @@ def _decode_records(raw: bytes, records: int) -> tuple[list[Frame], list[Gap], l
     if n != records:
         raise ValueError(f"header says {records} records, found {n}")
     return frames, gaps, counts
+
+
+class _Unordered(Exception):
+    """The fast summary cannot stand for the time-ordered one (frames go back, a damaged block)."""
+
+
+def _summarize_records(raw: bytes, records: int, acc: TimelineSummary, last_t: dict[int, int],
+                       gaps: list[Gap], counts: list[Count]) -> None:
+    """One block's records into ``acc`` without building frames: the walk of
+    :func:`_decode_records` (the same layout and checks), where a frame adds its time and
+    source, a full frame its slots and a delta frame only its runs. ``last_t``: universe ->
+    the last level frame's time; a frame earlier than it raises :class:`_Unordered`.
+    Damage is a ValueError, as in the frame decoder."""
+    buf = raw
+    end = len(buf)
+    streams: dict[int, tuple[int, int, str]] = {}
+    size_of: dict[int, int] = {}  # stream id -> its last full frame's slot count (a delta keeps it)
+    n = t = pos = 0
+    add_level, add_run = acc.add_level, acc.add_run
+    try:
+        while pos < end:
+            kind = buf[pos]
+            pos += 1
+            if kind == REC_STREAM:
+                sid, pos = _uv_at(buf, pos)
+                universe, pos = _uv_at(buf, pos)
+                start_code = buf[pos]
+                source, pos = _text_at(buf, pos + 1, end)
+                streams[sid] = (universe, start_code, source)
+                continue
+            n += 1
+            b = buf[pos]
+            if b < 0x80:
+                v = b
+                pos += 1
+            else:
+                v, pos = _uv_at(buf, pos)
+            t += (v >> 1) if not v & 1 else -((v + 1) >> 1)
+            if kind == REC_FULL or kind == REC_DELTA:
+                sid = buf[pos]
+                if sid < 0x80:
+                    pos += 1
+                else:
+                    sid, pos = _uv_at(buf, pos)
+                stream = streams.get(sid)
+                if stream is None:
+                    raise ValueError(f"frame of undeclared stream {sid}")
+                flags = buf[pos]
+                pos += 1 + bool(flags & HAS_PRIORITY) + bool(flags & HAS_SEQUENCE)
+                u, levels = stream[0], stream[1] == 0
+                if levels:
+                    if t < last_t.get(u, t):
+                        raise _Unordered
+                    last_t[u] = t
+                    add_level(u, t, stream[2])
+                else:
+                    acc.add_non_level(u, t)
+                if kind == REC_FULL:
+                    length, pos = _uv_at(buf, pos)
+                    if length > MAX_SLOTS:
+                        raise ValueError(f"frame of {length} slots, at most {MAX_SLOTS}")
+                    if pos + length > end:
+                        raise IndexError
+                    if levels:
+                        acc.add_slots(u, buf[pos : pos + length])
+                    size_of[sid] = length
+                    pos += length
+                else:
+                    size = size_of.get(sid)
+                    if size is None:
+                        raise ValueError(f"delta frame of stream {sid} before its first full frame")
+                    runs = buf[pos]
+                    if runs < 0x80:
+                        pos += 1
+                    else:
+                        runs, pos = _uv_at(buf, pos)
+                    at = 0
+                    for _ in range(runs):
+                        skip = buf[pos]
+                        if skip < 0x80:
+                            pos += 1
+                        else:
+                            skip, pos = _uv_at(buf, pos)
+                        length = buf[pos]
+                        if length < 0x80:
+                            pos += 1
+                        else:
+                            length, pos = _uv_at(buf, pos)
+                        at += skip
+                        if at + length > size:
+                            raise ValueError("delta run past the end of the frame")
+                        if pos + length > end:
+                            raise IndexError
+                        if levels:
+                            add_run(u, at, buf[pos : pos + length])
+                        pos += length
+                        at += length
+            elif kind == REC_GAP:
+                length, pos = _uv_at(buf, pos)
+                u, pos = _uv_at(buf, pos)
+                reason, pos = _text_at(buf, pos, end)
+                gaps.append(Gap(t, t + length, None if u == 0 else u - 1, reason))
+            elif kind == REC_COUNT:
+                u, pos = _uv_at(buf, pos)
+                k, pos = _uv_at(buf, pos)
+                name, pos = _text_at(buf, pos, end)
+                counts.append(Count(t, name, k, None if u == 0 else u - 1))
+            else:
+                raise ValueError(f"unknown record kind {kind}")
+    except IndexError:
+        raise ValueError("record runs past the end of the block") from None
+    if n != records:
+        raise ValueError(f"header says {records} records, found {n}")
 
 
 def read_showrec(path: str | Path, **_: object) -> Timeline:

@@ -202,29 +202,48 @@ class TimelineSummary:
         # Differences as one big integer per universe (slot i is byte i, XOR
         # against the universe's first frame): fast on hours of frames.
         self._ref: dict[int, int] = {}
+        self._ref_bytes: dict[int, bytes] = {}
         self._diff: dict[int, int] = {}
         self._silences: list[tuple[int, int, int]] = []
         self.gaps: list[Gap] = []
         self.counts: dict[str, int] = {}
 
     def add_frame(self, f: Frame) -> None:
+        if not f.is_levels:
+            self.add_non_level(f.universe, f.t_us)
+            return
+        self.add_level(f.universe, f.t_us, f.source)
+        self.add_slots(f.universe, f.slots)
+
+    # The pieces of add_frame, for a reader that walks a file's records without building
+    # Frames (ShowrecReader.summary): a level frame's time and source, then its slots whole
+    # (add_slots) or as the runs that changed since its stream's previous frame (add_run).
+
+    def add_non_level(self, u: int, t: int) -> None:
+        """A frame whose START code is not 0, at ``t`` µs."""
         self.frames += 1
-        t = f.t_us
         if self.t_first is None or t < self.t_first:
             self.t_first = t
         if self.t_last is None or t > self.t_last:
             self.t_last = t
-        u = f.universe
-        if not f.is_levels:
-            self._non_level[u] = self._non_level.get(u, 0) + 1
-            return
+        self._non_level[u] = self._non_level.get(u, 0) + 1
+
+    def add_level(self, u: int, t: int, source: str) -> None:
+        """A level frame's time (µs) and source (its slots follow: add_slots or add_run)."""
+        self.frames += 1
+        if self.t_first is None or t < self.t_first:
+            self.t_first = t
+        if self.t_last is None or t > self.t_last:
+            self.t_last = t
         self._n[u] = self._n.get(u, 0) + 1
         span = self._span.get(u)
         if span is None:
             self._span[u] = [t, t]
         else:
-            span[0] = min(span[0], t)
-            span[1] = max(span[1], t)
+            if t < span[0]:
+                span[0] = t
+            if t > span[1]:
+                span[1] = t
         prev = self._prev.get(u)
         if prev is not None and t - prev > self.min_gap_us:
             self._silences.append((prev, t, u))
@@ -232,14 +251,29 @@ class TimelineSummary:
         srcs = self._sources.get(u)
         if srcs is None:
             srcs = self._sources[u] = set()
-        srcs.add(f.source)
-        v = int.from_bytes(f.slots.ljust(MAX_SLOTS, b"\0"), "big")
+        srcs.add(source)
+
+    def add_slots(self, u: int, slots: bytes) -> None:
+        """A level frame's slots, whole."""
+        v = int.from_bytes(slots.ljust(MAX_SLOTS, b"\0"), "big")
         ref = self._ref.get(u)
         if ref is None:
             self._ref[u] = v
+            self._ref_bytes[u] = slots.ljust(MAX_SLOTS, b"\0")
             self._diff[u] = 0
         else:
             self._diff[u] |= v ^ ref
+
+    def add_run(self, u: int, at: int, run: bytes) -> None:
+        """Slots ``at`` .. ``at + len(run)`` (0-based) of a level frame, the rest of which equals
+        its stream's previous frame (already added): the universe's first frame is known."""
+        whole = self._ref_bytes.get(u)
+        if whole is None:
+            raise ValueError(f"universe {u}: changed slots before any whole frame")
+        ref = whole[at:at + len(run)]
+        if run != ref:
+            x = int.from_bytes(run, "big") ^ int.from_bytes(ref, "big")
+            self._diff[u] |= x << (8 * (MAX_SLOTS - at - len(run)))
 
     def add_gap(self, g: Gap) -> None:
         self.gaps.append(g)
