@@ -91,6 +91,70 @@ def test_each_command_on_a_bad_input(tmp_path, project):
     assert not failures, "\n".join(failures)
 
 
+def _other_cases(tmp: Path, show: Path) -> list[tuple[str, list[str], str]]:
+    """The commands the first table leaves out: bake, venue *, timeline import/export/plot,
+    record, show import-qxw and formats, each on an input a stranger could hand it."""
+    import json
+
+    venue = show.parent.parent / "venues" / "floor"
+    big = tmp / "big-venue"
+    shutil.copytree(venue, big)
+    doc = (big / "venue.json").read_text()
+    (big / "venue.json").write_text(doc.replace(f'"width": {json.loads(doc)["camera"]["width"]}',
+                                                '"width": ' + BIG_INT, 1))
+    bake = tmp / "bake.yaml"
+    bake.write_text("showrender-bake: 1\n" + billion_laughs())
+    mapping = tmp / "import"
+    mapping.mkdir()
+    (mapping / "import.yaml").write_text(billion_laughs())
+    junk = tmp / "junk.showrec"
+    junk.write_bytes(b"\x00garbage" * 10)
+    csv = tmp / "big.csv"
+    csv.write_text("time_s,universe,channel,value\n0,4294967297,1,255\n")
+    qxw = tmp / "w.qxw"
+    qxw.write_bytes(b'<?xml version="1.0" encoding="x-nonsense"?><Workspace/>')
+    return [
+        ("bake: billion laughs", ["bake", str(bake)], "max_yaml_nodes"),
+        ("bake: no such file", ["bake", str(tmp / "nope.yaml")], "no such bake file"),
+        ("venue info: 5000-digit width", ["venue", "info", str(big)], "max_int_digits"),
+        ("venue info: no venue", ["venue", "info", str(tmp / "nowhere")], "no such venue"),
+        ("venue import: billion laughs", ["venue", "import", str(mapping)], "max_yaml_nodes"),
+        ("timeline import: universe 2**32+1", ["timeline", "import", str(csv), "-o", str(tmp / "o.showrec")],
+         "expected a universe number"),
+        ("timeline import: junk", ["timeline", "import", str(junk), "-o", str(tmp / "o2.showrec")], "not a timeline"),
+        ("timeline export: junk", ["timeline", "export", str(junk), "-o", str(tmp / "o.csv")], "not a timeline"),
+        ("timeline plot: junk", ["timeline", "plot", str(junk), "-o", str(tmp / "o.png")], "not a timeline"),
+        ("timeline plot: bad --channels", ["timeline", "plot", str(csv), "--channels", "x/y", "-o", str(tmp / "p.png")],
+         "channels"),
+        ("record: missing folder", ["record", "--artnet", "--duration", "0.1", "-o", str(tmp / "none" / "r.showrec")],
+         "does not exist"),
+        ("record: sACN universe 64000", ["record", "--sacn", "--universe", "64000", "--duration", "0.1",
+                                         "-o", str(tmp / "r.showrec")], "1..63999"),
+        ("show import-qxw: unknown encoding", ["show", "import-qxw", str(qxw), "-o", str(tmp / "s.yaml"),
+                                               "--venue", str(venue)], "unknown encoding"),
+        ("formats: unknown option", ["formats", "--nope"], "No such option"),
+    ]
+
+
+def test_the_other_commands_on_a_bad_input(tmp_path, project):
+    failures = []
+    for label, args, found in _other_cases(tmp_path, project):
+        r = CliRunner().invoke(cli, args)
+        try:
+            err = _one_line_error(r)
+            assert found in err, err
+        except AssertionError as e:
+            failures.append(f"{label}: {e}")
+    assert not failures, "\n".join(failures)
+    assert not (tmp_path / "o.showrec").exists() and not (tmp_path / "r.showrec").exists()  # nothing half-written
+    # venue check reports a venue.json it cannot read as the venue's problem (exit 1, its own
+    # contract, tests/cli/test_cmd_venue.py): one line for it, one for the count, no traceback
+    r = CliRunner().invoke(cli, ["venue", "check", str(tmp_path / "big-venue")])
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    lines = r.stderr.splitlines()
+    assert len(lines) == 2 and lines[0].startswith("problem: ") and "max_int_digits" in lines[0], r.stderr
+
+
 @pytest.mark.parametrize("edit, found", [
     (("fps: 10", "fps: 240"), None),
     (("address: 40", f"address: {10**23}"), "expected 1..512"),

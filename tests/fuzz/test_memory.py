@@ -44,7 +44,74 @@ def _zip_bomb(path: Path) -> Path:
     return path
 
 
-def _worst(target: str, folder: Path) -> list[Path]:
+def _showrec_bombs(folder: Path, seeds: list[Path]) -> list[Path]:
+    """A seed's header, then one block whose payload inflates to 60 MiB of zeros (under the
+    64 MiB block limit: inflated, then refused as records), and one whose header claims
+    3 GiB (refused before inflating); no index, so the reader scans the block headers."""
+    import zlib
+
+    from showrender.formats.showrec import BLOCK_HEAD, BLOCK_MAGIC, CRC, ShowrecReader
+
+    with ShowrecReader(seeds[0]) as r:
+        start = r.blocks[0].offset
+    head = seeds[0].read_bytes()[:start]
+    out = []
+    for name, raw_len, payload in (("inflate", 60 << 20, zlib.compress(bytes(60 << 20), 9)),
+                                   ("claim", 3 << 30, zlib.compress(b"\x00" * 1000))):
+        block = BLOCK_HEAD.pack(BLOCK_MAGIC, 0, 0, 0, 1, len(payload), raw_len, zlib.crc32(payload), 1, 0)
+        block += struct.pack("<I", 1)
+        block += CRC.pack(zlib.crc32(block)) + payload
+        p = folder / f"worst-{name}.showrec"
+        p.write_bytes(head + block)
+        out.append(p)
+    return out
+
+
+def _pcap_claims(folder: Path, seeds: list[Path]) -> list[Path]:
+    """A pcap whose first record claims 4 GiB, and a pcapng whose first block does."""
+    pcap = folder / "worst.pcap"
+    pcap.write_bytes(struct.pack("<IHHiIII", 0xA1B2C3D4, 2, 4, 0, 0, 65535, 1)
+                     + struct.pack("<IIII", 0, 0, 0xFFFFFFF0, 0xFFFFFFF0) + b"\x00" * 64)
+    ng = folder / "worst.pcapng"
+    ng.write_bytes(struct.pack("<II", 0x0A0D0D0A, 0xFFFFFFF0) + struct.pack("<IHHq", 0x1A2B3C4D, 1, 0, -1)
+                   + b"\x00" * 64)
+    return [pcap, ng]
+
+
+def _long_lines(folder: Path, seeds: list[Path]) -> list[Path]:
+    """CSV and OLA lines of millions of values (8-12 MB on disk)."""
+    csv = folder / "worst.csv"
+    csv.write_text("time_s,universe,channel,value\n0,1,1," + "9" * 8_000_000 + "\n")
+    ola = folder / "worst.show"
+    ola.write_text("1 " + ",".join(["255"] * 3_000_000) + "\n25\n")
+    return [csv, ola]
+
+
+def _movie_claims(folder: Path, seeds: list[Path]) -> list[Path]:
+    """The seed movie with its sample table claiming 2**31 samples, and its media box 4 GiB."""
+    out = []
+    for i, seed in enumerate(seeds[:1]):
+        data = bytearray(seed.read_bytes())
+        for box, at in ((b"stsz", 12), (b"stco", 8), (b"stts", 8)):
+            k = data.find(box)
+            if k > 0:
+                data[k + at:k + at + 4] = struct.pack(">I", 0x7FFFFFFF)
+        k = data.find(b"mdat")
+        if k > 4:
+            data[k - 4:k] = struct.pack(">I", 0xFFFFFFF0)
+        p = folder / f"worst{i}{seed.suffix}"
+        p.write_bytes(bytes(data))
+        out.append(p)
+    return out
+
+
+_BUILDERS = {"timeline:showrec": _showrec_bombs, "timeline:dmx-pcap": _pcap_claims,
+             "timeline:dmx-csv": lambda f, s: _long_lines(f, s)[:1],
+             "timeline:ola-show": lambda f, s: _long_lines(f, s)[1:],
+             "video:mp4": _movie_claims, "video:mov": _movie_claims, "video:mkv": _movie_claims}
+
+
+def _worst(target: str, folder: Path, seeds: list[Path] = ()) -> list[Path]:
     """The worst inputs known for one reader, built here (each small on disk)."""
     folder.mkdir(parents=True, exist_ok=True)
     text = {
@@ -65,6 +132,8 @@ def _worst(target: str, folder: Path) -> list[Path]:
             p.write_text(t)
             out.append(p)
         return out
+    if target in _BUILDERS:
+        return _BUILDERS[target](folder, seeds)
     if target == "image:png":
         return [huge_png(folder / "worst.png")]
     if target == "image:exr":
@@ -84,7 +153,7 @@ def targets(tmp_path_factory):
 def test_memory_on_the_worst_inputs(targets, tmp_path):
     measured = {}
     for t in targets:
-        worst = _worst(t.id, tmp_path / t.id.replace(":", "-"))
+        worst = _worst(t.id, tmp_path / t.id.replace(":", "-"), t.seeds)
         if not worst:
             continue
         if t.id == "show:show-yaml":  # beside a venue, as a show lives
@@ -94,7 +163,10 @@ def test_memory_on_the_worst_inputs(targets, tmp_path):
         for r in results:
             measured[f"{t.id} {r.path.name}"] = (r.outcome, r.peak_mb)
     bad = {k: v for k, v in measured.items() if v[0] in harness.FAILURES or v[1] > PEAK_MB}
-    assert len(measured) >= 9 and not bad, (bad, measured)
+    assert len(measured) >= 20 and not bad, (bad, measured)
+    # the timeline and movie readers are among them
+    assert {k.split()[0] for k in measured} >= {"timeline:showrec", "timeline:dmx-pcap", "timeline:dmx-csv",
+                                                "timeline:ola-show", "video:mp4", "video:mov", "video:mkv"}
 
 
 def shutil_copy(src: Path, folder: Path) -> Path:
