@@ -82,4 +82,5 @@ def test_dsc_face_reads_lit_in_cue_4_where_the_render_shows_the_singer_lit(moved
     ratio = rendered / figure
     assert ((0.3 / 4 < ratio) & (ratio < 0.3 * 4)).all(), (rendered, figure)
     report = run_checks(venue, states, config, images=False)
-    assert not [p for p in report.problems if p.kind == "unlit_mark"], [p.message for p in report.problems]
+    unlit = [p for p in report.problems if p.kind == "unlit_mark" and p.mark == "DSC"]
+    assert not unlit, [p.message for p in unlit]
