@@ -8,7 +8,27 @@ keeps its traceback.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
+
+MAX_MESSAGE = 1000  # characters of one error line; a message quoting a whole file is cut
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def one_line(text: object, limit: int = MAX_MESSAGE) -> str:
+    """``text`` as one printable line: lines joined by " | ", tabs as spaces, control
+    characters (NUL...) shown as ``\\xNN``, cut to ``limit`` characters (ending "...").
+    The CLI's error line and every message that quotes a library's own text go through it."""
+    parts = [p.strip() for p in str(text).replace("\r", "\n").split("\n")]
+    line = " | ".join(p for p in parts if p)
+    line = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", line.replace("\t", " "))
+    return line if len(line) <= limit else line[: limit - 3] + "..."
+
+
+def cause(err: BaseException, limit: int = 200) -> str:
+    """An exception from a library as a short cause inside a message: its text on one line
+    (:func:`one_line`), or its type's name when it has none."""
+    return one_line(err, limit) or type(err).__name__
 
 
 class ShowrenderError(Exception):

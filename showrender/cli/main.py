@@ -11,17 +11,15 @@ from __future__ import annotations
 import errno
 import importlib
 import os
-import re
 import sys
 from pathlib import Path
 
 import click
 
 from showrender.version import __version__
-from showrender.errors import ShowrenderError
+from showrender.errors import ShowrenderError, one_line
 
 _HERE = Path(__file__).parent
-MAX_MESSAGE = 1000  # characters of one error line; a message quoting a whole file is cut
 
 # OS errors that are the environment's, not a bug: a missing or unwritable
 # path, a full disk. They get one line; any other OSError keeps its traceback.
@@ -29,17 +27,6 @@ _ENVIRONMENT_ERRNOS = {
     errno.ENOENT, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EISDIR,
     errno.ENOTDIR, errno.ENAMETOOLONG, errno.ELOOP, errno.EEXIST, errno.ENXIO, errno.EBUSY, errno.EMFILE,
 }
-_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
-
-
-def one_line(text: str) -> str:
-    """``text`` as one printable line: lines joined by " | ", control characters (NUL...)
-    shown as ``\\xNN``, cut at MAX_MESSAGE characters."""
-    parts = [p.strip() for p in str(text).replace("\r", "\n").split("\n")]
-    line = " | ".join(p for p in parts if p)
-    line = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", line.replace("\t", " "))
-    return line if len(line) <= MAX_MESSAGE else line[: MAX_MESSAGE - 3] + "..."
-
 
 def _fail(message: str) -> None:
     click.echo(f"error: {one_line(message)}", err=True)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import dpkt
 
-from showrender.errors import FormatError, NotMine
+from showrender.errors import FormatError, NotMine, cause
 from showrender.formats.registry import Format, registry
 from showrender.formats.limits import limit, over
 from showrender.model.timeline import Count, Frame, Timeline
@@ -186,7 +186,7 @@ class _Importer:
             return
         except (dpkt.UnpackError, dpkt.NeedData, ValueError, struct.error, OSError) as err:
             self.count(t, "malformed")
-            self.warn(f"{where}: undecodable packet ({_one_line(err)}), skipped")
+            self.warn(f"{where}: undecodable packet ({cause(err)}), skipped")
             return
         if artnet.is_artnet(payload):
             self.artnet(t, where, src, payload)
@@ -286,7 +286,7 @@ def read_dmx_pcap(path: str | Path, **_: object) -> Timeline:
         except _BadLength as bad:
             raise FormatError(path, "header", _bad_length(bad, "the capture's header")) from None
         except (ValueError, dpkt.UnpackError, dpkt.NeedData, struct.error) as err:
-            raise FormatError(path, "header", f"not a readable capture ({_one_line(err)})") from None
+            raise FormatError(path, "header", f"not a readable capture ({cause(err)})") from None
         linktype = reader.datalink()
         imp = _Importer(path)
         imp.tl.meta["format"] = "pcapng" if magic == PCAPNG_MAGIC else "pcap"
@@ -309,8 +309,8 @@ def read_dmx_pcap(path: str | Path, **_: object) -> Timeline:
             imp.warn(f"capture ends inside {what}: {_bad_length(bad, 'it')}; read up to there")
         except (ValueError, dpkt.UnpackError, dpkt.NeedData, struct.error) as err:
             if n == 0:
-                raise FormatError(path, "packet 1", f"damaged record ({_one_line(err)}), no packet read") from None
-            imp.warn(f"capture ends in a damaged or truncated record after packet {n} ({_one_line(err)}); read up to there")
+                raise FormatError(path, "packet 1", f"damaged record ({cause(err)}), no packet read") from None
+            imp.warn(f"capture ends in a damaged or truncated record after packet {n} ({cause(err)}); read up to there")
     return imp.finish(n)
 
 
@@ -321,11 +321,6 @@ def _bad_length(bad: _BadLength, what: str) -> str:
     if asked is None or asked < 0:
         return f"{what} at offset {offset}: its length field is negative or too small"
     return f"{what} at offset {offset} claims {asked:,} bytes, but only {left:,} are left in the file"
-
-
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split()) or type(err).__name__
-    return text[:200]
 
 
 FORMAT = registry("timeline").register(Format(

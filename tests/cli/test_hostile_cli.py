@@ -18,8 +18,8 @@ from click.testing import CliRunner
 
 from hostile import BIG_INT, billion_laughs, deep_json
 from showfiles import make_project
-from showrender.cli.main import LazyGroup, cli, one_line
-from showrender.errors import ShowrenderError
+from showrender.cli.main import LazyGroup, cli
+from showrender.errors import ShowrenderError, cause, one_line
 
 ROOT = Path(__file__).resolve().parents[2]
 CUE = "  - {cue: 1, fade: 1, hold: 1, levels: {dim1: {intensity: 1}}}\n"
@@ -173,6 +173,13 @@ def test_show_and_patch_check_agree(project, edit, found):
 def test_one_line_joins_lines_and_shows_control_characters():
     assert one_line("a\nb\x00c\r\n  d\te\x1b[31m") == "a | b\\x00c | d e\\x1b[31m"
     assert len(one_line("x" * 5000)) == 1000
+
+
+def test_a_librarys_exception_as_a_short_cause():
+    """The one helper both the CLI's error line and the capture reader's causes use."""
+    assert cause(ValueError("bad\nthing\x00here")) == "bad | thing\\x00here"
+    assert cause(ValueError()) == "ValueError"
+    assert len(cause(ValueError("y" * 900))) == 200
 
 
 def test_a_multi_line_error_is_printed_as_one_line():
