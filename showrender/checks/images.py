@@ -235,14 +235,20 @@ def _event_window(states: ShowStates) -> np.ndarray:
     return np.maximum(states.strobe_window(), max(1, int(round(states.fps))))
 
 
+def _runs_over(measure: np.ndarray, limit: float, states: ShowStates) -> list[tuple[int, int, int]]:
+    """``[start, stop)`` runs of frames whose ``measure`` (F,) exceeds ``limit``, gaps shorter
+    than a strobe's period or a second bridged (:func:`_event_window`), split per cue, each with
+    its worst frame: the one loop of the clipping and the washed-out checks."""
+    over = bridge(measure > limit, _event_window(states))
+    return [(a, b, a + int(np.argmax(measure[a:b]))) for a, b in frame_runs(over, states.cue_of_frame())]
+
+
 def overexposure(scan: ImageScan, states: ShowStates, cfg: OverexposureConfig, images: ImagesConfig) -> list[Problem]:
     """Frames whose clipped fraction exceeds ``max_clipped_fraction``: one problem per run per cue."""
     if not cfg.enabled:
         return []
-    cue_of = states.cue_of_frame()
     out = []
-    for a, b in frame_runs(bridge(scan.clipped > cfg.max_clipped_fraction, _event_window(states)), cue_of):
-        worst = a + int(np.argmax(scan.clipped[a:b]))
+    for a, b, worst in _runs_over(scan.clipped, cfg.max_clipped_fraction, states):
         box = clip_box(scan, states, worst)
         out.append(Problem(
             "overexposure", cfg.severity, states.cue_name(a), a / states.fps, b / states.fps,
@@ -333,10 +339,8 @@ def washed_out(scan: ImageScan, states: ShowStates, cfg: OverexposureConfig, fac
     mark's face and the mark names, to name the faces above their limit too."""
     if not cfg.enabled or scan.highlight is None:
         return []
-    cue_of = states.cue_of_frame()
     out = []
-    for a, b in frame_runs(bridge(scan.highlight > cfg.max_highlight_fraction, _event_window(states)), cue_of):
-        worst = a + int(np.argmax(scan.highlight[a:b]))
+    for a, b, worst in _runs_over(scan.highlight, cfg.max_highlight_fraction, states):
         top = highlight_fixtures(scan, states, worst)
         most = ", ".join(f"{f} {100 * share:.0f} %" for f, share in top[:3])
         hot = ""
