@@ -20,7 +20,7 @@ import re
 import struct
 import time
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Iterator
 
@@ -55,6 +55,13 @@ INDEX_HEAD = struct.Struct("<4sIII")  # magic, entries, payload len, payload crc
 INDEX_ENTRY = struct.Struct("<QqqIH")  # offset, first t, last t, records, universes
 TRAILER = struct.Struct("<QI4s")  # index offset, crc of the offset, magic
 TRAILER_MAGIC = b"SREN"
+# The summary section (version 1.0 readers skip it: it lies between the last block and the
+# index): magic, payload length, payload CRC; the payload (UTF-8 JSON, the summary's
+# accumulators); then the payload length again and an end magic, so a reader finds its
+# start from the index offset.
+SUMMARY_MAGIC, SUMMARY_END = b"SRSM", b"SRSE"
+SUMMARY_HEAD = struct.Struct("<4sII")
+SUMMARY_FOOT = struct.Struct("<I4s")
 CRC = struct.Struct("<I")
 
 REC_STREAM, REC_FULL, REC_DELTA, REC_GAP, REC_COUNT = 1, 2, 3, 4, 5
@@ -124,6 +131,8 @@ class ShowrecWriter:
             self._file.close()
             raise
         self._index: list[tuple[int, int, int, int, tuple[int, ...]]] = []
+        # what `timeline info` reports, gathered as frames are written (close() stores it)
+        self._summary = TimelineSummary()
         self._new_block()
         self.closed = False
 
@@ -216,6 +225,8 @@ class ShowrecWriter:
                     raw += slots[s:e]
                     pos = e
         self._prev_slots[sid] = slots
+        # the frame as a reader will decode it (the START code is stored in one byte)
+        self._summary.add_frame(f if 0 <= f.start_code <= 0xFF else replace(f, start_code=f.start_code & 0xFF))
         self._after_add()
 
     def add_gap(self, g: Gap) -> None:
@@ -227,6 +238,7 @@ class ShowrecWriter:
         reason = g.reason.encode()
         _uv(raw, len(reason))
         raw += reason
+        self._summary.add_gap(Gap(g.start_us, g.start_us + max(0, g.end_us - g.start_us), g.universe, g.reason))
         self._after_add()
 
     def add_count(self, c: Count) -> None:
@@ -238,6 +250,7 @@ class ShowrecWriter:
         name = c.name.encode()
         _uv(raw, len(name))
         raw += name
+        self._summary.add_count(c)
         self._after_add()
 
     def _after_add(self) -> None:
@@ -295,8 +308,20 @@ class ShowrecWriter:
             except OSError:
                 pass  # the error that matters was raised by the write
 
+    def _write_summary(self) -> None:
+        """The summary section (module constants), when the frames came in time order per
+        universe (else a reader summarises the decoded frames) and it is small enough."""
+        if not self._summary.ordered:
+            return
+        payload = json.dumps(self._summary.to_state(), separators=(",", ":")).encode()
+        if len(payload) > limit("max_showrec_meta_bytes"):
+            return  # a recording of a great many silences: the readers count them instead
+        self._file.write(SUMMARY_HEAD.pack(SUMMARY_MAGIC, len(payload), zlib.crc32(payload)) + payload
+                         + SUMMARY_FOOT.pack(len(payload), SUMMARY_END))
+
     def _write_index(self) -> None:
         self.flush()
+        self._write_summary()
         payload = bytearray()
         for offset, first, last, records, universes in self._index:
             payload += INDEX_ENTRY.pack(offset, first, last, records, len(universes))
@@ -415,6 +440,7 @@ class ShowrecReader:
         check out. Every length and offset in it is checked against the
         file's size before it is used."""
         f = self._file
+        self._index_offset: int | None = None
         if self._size - self._data_start < TRAILER.size + INDEX_HEAD.size:
             return None
         f.seek(self._size - TRAILER.size)
@@ -453,6 +479,7 @@ class ShowrecReader:
         except (struct.error, ValueError):
             self.warnings.append(damaged)
             return None
+        self._index_offset = offset
         return blocks
 
     def _scan_blocks(self) -> list[BlockInfo]:
@@ -533,9 +560,10 @@ class ShowrecReader:
             self.warnings.append(f"{self.path}: {where}: {err}; block skipped")
             return [], [], []
 
-    def _payload(self, info: BlockInfo) -> tuple[bytes, int, str] | None:
-        """One block's checked, inflated payload, its record count and a name for messages;
-        None (with a warning) for a damaged block (:meth:`read_block`)."""
+    def _stored_block(self, info: BlockInfo) -> tuple[bytes, int, int, str] | None:
+        """One block's stored (compressed) payload, its raw length, record count and a name
+        for messages, with its header and payload checksums checked and every length
+        against the file's size; None (with a warning) for a damaged block."""
         self.decoded_blocks += 1
         f = self._file
         f.seek(info.offset)
@@ -560,6 +588,15 @@ class ShowrecReader:
         if zlib.crc32(payload) != crc:
             self.warnings.append(f"{self.path}: {where}: checksum does not match, block skipped")
             return None
+        return payload, raw_len, records, where
+
+    def _payload(self, info: BlockInfo) -> tuple[bytes, int, str] | None:
+        """One block's checked, inflated payload, its record count and a name for messages;
+        None (with a warning) for a damaged block (:meth:`read_block`)."""
+        got = self._stored_block(info)
+        if got is None:
+            return None
+        payload, raw_len, records, where = got
         try:
             inflate = zlib.decompressobj()
             raw = inflate.decompress(payload, raw_len + 1)
@@ -652,45 +689,22 @@ class ShowrecReader:
                 yield heapq.heappop(heap)[2]
 
     def summary(self) -> dict:
-        """``timeline info``'s data (see :class:`~showrender.model.timeline.TimelineSummary`),
-        streamed block by block: memory does not grow with the recording.
+        """``timeline info``'s data (see :class:`~showrender.model.timeline.TimelineSummary`).
 
-        The records are walked without building frames (:func:`_summarize_records`: a
-        frame's time and source, a full frame's slots, a delta frame's runs), about 5x
-        faster than decoding them. That holds where every universe's level frames come in
-        time order, as a recording's do; a file whose blocks overlap in time or whose frames
-        go back (an imported capture's reordered packets) is summarised from the time-
-        ordered frames instead, with the same result."""
+        A file the writer closed carries it in its summary section (the accumulators of
+        every frame it wrote, docs/timeline.md): read with the index, after every block's
+        header and payload checksums are checked (no payload is inflated). Otherwise (a
+        file the recorder never closed, one written before the section existed, a damaged
+        block, frames that went back in time as they were written) every frame is decoded
+        and summarised in time order, streamed block by block: memory does not grow with
+        the recording either way, and the result is the same."""
         names = sacn_source_names(self.meta)
+        stored = self._stored_summary()
+        if stored is not None and self._blocks_intact():
+            return {**stored.result(names), "closed_cleanly": self.closed_cleanly}
         acc = TimelineSummary()
-        block_gaps: list[list[Gap]] = []
+        gaps: list[Gap] = []
         counts: list[Count] = []
-        warned, last_t = len(self.warnings), {}
-        try:
-            # blocks in file order (a recorder's gap marker, written when the device came
-            # back, makes its block start earlier than the one before: no matter here)
-            for info in self.blocks:
-                block_gaps.append([])
-                got = self._payload(info)
-                if got is None:
-                    continue
-                raw, records, _ = got
-                try:
-                    _summarize_records(raw, records, acc, last_t, block_gaps[-1], counts)
-                except (ValueError, UnicodeDecodeError):
-                    raise _Unordered from None  # the frame decoder names the damage
-            # the markers in the order the time-ordered pass meets them (blocks by first time)
-            order = sorted(range(len(self.blocks)), key=lambda k: self.blocks[k].first_us)
-            for k in order:
-                for g in block_gaps[k]:
-                    acc.add_gap(g)
-            for c in counts:
-                acc.add_count(c)
-            return {**acc.result(names), "closed_cleanly": self.closed_cleanly}
-        except _Unordered:
-            del self.warnings[warned:]
-        acc = TimelineSummary()
-        gaps, counts = [], []
         for fr in self.iter_time_ordered(gaps, counts):
             acc.add_frame(fr)
         for g in gaps:
@@ -698,6 +712,44 @@ class ShowrecReader:
         for c in counts:
             acc.add_count(c)
         return {**acc.result(names), "closed_cleanly": self.closed_cleanly}
+
+    def _stored_summary(self) -> TimelineSummary | None:
+        """The summary section just before the index (None: absent or damaged; a damaged one
+        is said once in the warnings)."""
+        end = self._index_offset
+        if end is None or end - self._data_start < SUMMARY_HEAD.size + SUMMARY_FOOT.size:
+            return None
+        f = self._file
+        f.seek(end - SUMMARY_FOOT.size)
+        length, magic = SUMMARY_FOOT.unpack(f.read(SUMMARY_FOOT.size))
+        if magic != SUMMARY_END:
+            return None  # written before the section existed
+        start = end - SUMMARY_FOOT.size - length - SUMMARY_HEAD.size
+        damaged = f"{self.path}: summary section: damaged, every frame read instead"
+        if length > limit("max_showrec_meta_bytes") or start < self._data_start:
+            self.warnings.append(damaged)
+            return None
+        f.seek(start)
+        magic, size, crc = SUMMARY_HEAD.unpack(f.read(SUMMARY_HEAD.size))
+        payload = f.read(length)
+        if magic != SUMMARY_MAGIC or size != length or zlib.crc32(payload) != crc:
+            self.warnings.append(damaged)
+            return None
+        try:
+            return TimelineSummary.from_state(json.loads(payload.decode()))
+        except (ValueError, KeyError, TypeError, AttributeError, OverflowError):
+            self.warnings.append(damaged)
+            return None
+
+    def _blocks_intact(self) -> bool:
+        """Every block's header and payload checksums hold (read, not inflated); the first
+        damage found is left to the frame-by-frame pass, which names it."""
+        warned = len(self.warnings)
+        for info in self.blocks:
+            if self._stored_block(info) is None:
+                del self.warnings[warned:]
+                return False
+        return True
 
     def timeline(self) -> Timeline:
         tl = Timeline(meta=dict(self.meta))
@@ -857,119 +909,6 @@ def _decode_records(raw: bytes, records: int) -> tuple[list[Frame], list[Gap], l
     if n != records:
         raise ValueError(f"header says {records} records, found {n}")
     return frames, gaps, counts
-
-
-class _Unordered(Exception):
-    """The fast summary cannot stand for the time-ordered one (frames go back, a damaged block)."""
-
-
-def _summarize_records(raw: bytes, records: int, acc: TimelineSummary, last_t: dict[int, int],
-                       gaps: list[Gap], counts: list[Count]) -> None:
-    """One block's records into ``acc`` without building frames: the walk of
-    :func:`_decode_records` (the same layout and checks), where a frame adds its time and
-    source, a full frame its slots and a delta frame only its runs. ``last_t``: universe ->
-    the last level frame's time; a frame earlier than it raises :class:`_Unordered`.
-    Damage is a ValueError, as in the frame decoder."""
-    buf = raw
-    end = len(buf)
-    streams: dict[int, tuple[int, int, str]] = {}
-    size_of: dict[int, int] = {}  # stream id -> its last full frame's slot count (a delta keeps it)
-    n = t = pos = 0
-    add_level, add_run = acc.add_level, acc.add_run
-    try:
-        while pos < end:
-            kind = buf[pos]
-            pos += 1
-            if kind == REC_STREAM:
-                sid, pos = _uv_at(buf, pos)
-                universe, pos = _uv_at(buf, pos)
-                start_code = buf[pos]
-                source, pos = _text_at(buf, pos + 1, end)
-                streams[sid] = (universe, start_code, source)
-                continue
-            n += 1
-            b = buf[pos]
-            if b < 0x80:
-                v = b
-                pos += 1
-            else:
-                v, pos = _uv_at(buf, pos)
-            t += (v >> 1) if not v & 1 else -((v + 1) >> 1)
-            if kind == REC_FULL or kind == REC_DELTA:
-                sid = buf[pos]
-                if sid < 0x80:
-                    pos += 1
-                else:
-                    sid, pos = _uv_at(buf, pos)
-                stream = streams.get(sid)
-                if stream is None:
-                    raise ValueError(f"frame of undeclared stream {sid}")
-                flags = buf[pos]
-                pos += 1 + bool(flags & HAS_PRIORITY) + bool(flags & HAS_SEQUENCE)
-                u, levels = stream[0], stream[1] == 0
-                if levels:
-                    if t < last_t.get(u, t):
-                        raise _Unordered
-                    last_t[u] = t
-                    add_level(u, t, stream[2])
-                else:
-                    acc.add_non_level(u, t)
-                if kind == REC_FULL:
-                    length, pos = _uv_at(buf, pos)
-                    if length > MAX_SLOTS:
-                        raise ValueError(f"frame of {length} slots, at most {MAX_SLOTS}")
-                    if pos + length > end:
-                        raise IndexError
-                    if levels:
-                        acc.add_slots(u, buf[pos : pos + length])
-                    size_of[sid] = length
-                    pos += length
-                else:
-                    size = size_of.get(sid)
-                    if size is None:
-                        raise ValueError(f"delta frame of stream {sid} before its first full frame")
-                    runs = buf[pos]
-                    if runs < 0x80:
-                        pos += 1
-                    else:
-                        runs, pos = _uv_at(buf, pos)
-                    at = 0
-                    for _ in range(runs):
-                        skip = buf[pos]
-                        if skip < 0x80:
-                            pos += 1
-                        else:
-                            skip, pos = _uv_at(buf, pos)
-                        length = buf[pos]
-                        if length < 0x80:
-                            pos += 1
-                        else:
-                            length, pos = _uv_at(buf, pos)
-                        at += skip
-                        if at + length > size:
-                            raise ValueError("delta run past the end of the frame")
-                        if pos + length > end:
-                            raise IndexError
-                        if levels:
-                            add_run(u, at, buf[pos : pos + length])
-                        pos += length
-                        at += length
-            elif kind == REC_GAP:
-                length, pos = _uv_at(buf, pos)
-                u, pos = _uv_at(buf, pos)
-                reason, pos = _text_at(buf, pos, end)
-                gaps.append(Gap(t, t + length, None if u == 0 else u - 1, reason))
-            elif kind == REC_COUNT:
-                u, pos = _uv_at(buf, pos)
-                k, pos = _uv_at(buf, pos)
-                name, pos = _text_at(buf, pos, end)
-                counts.append(Count(t, name, k, None if u == 0 else u - 1))
-            else:
-                raise ValueError(f"unknown record kind {kind}")
-    except IndexError:
-        raise ValueError("record runs past the end of the block") from None
-    if n != records:
-        raise ValueError(f"header says {records} records, found {n}")
 
 
 def read_showrec(path: str | Path, **_: object) -> Timeline:

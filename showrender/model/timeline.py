@@ -202,81 +202,90 @@ class TimelineSummary:
         # Differences as one big integer per universe (slot i is byte i, XOR
         # against the universe's first frame): fast on hours of frames.
         self._ref: dict[int, int] = {}
-        self._ref_bytes: dict[int, bytes] = {}
         self._diff: dict[int, int] = {}
         self._silences: list[tuple[int, int, int]] = []
         self.gaps: list[Gap] = []
         self.counts: dict[str, int] = {}
+        #: False once a universe's level frames went back in time (the silences then need the
+        #: frames sorted first: a writer's running summary is not kept for such a file)
+        self.ordered = True
 
     def add_frame(self, f: Frame) -> None:
+        self.frames += 1
+        t = f.t_us
+        if self.t_first is None or t < self.t_first:
+            self.t_first = t
+        if self.t_last is None or t > self.t_last:
+            self.t_last = t
+        u = f.universe
         if not f.is_levels:
-            self.add_non_level(f.universe, f.t_us)
+            self._non_level[u] = self._non_level.get(u, 0) + 1
             return
-        self.add_level(f.universe, f.t_us, f.source)
-        self.add_slots(f.universe, f.slots)
-
-    # The pieces of add_frame, for a reader that walks a file's records without building
-    # Frames (ShowrecReader.summary): a level frame's time and source, then its slots whole
-    # (add_slots) or as the runs that changed since its stream's previous frame (add_run).
-
-    def add_non_level(self, u: int, t: int) -> None:
-        """A frame whose START code is not 0, at ``t`` µs."""
-        self.frames += 1
-        if self.t_first is None or t < self.t_first:
-            self.t_first = t
-        if self.t_last is None or t > self.t_last:
-            self.t_last = t
-        self._non_level[u] = self._non_level.get(u, 0) + 1
-
-    def add_level(self, u: int, t: int, source: str) -> None:
-        """A level frame's time (µs) and source (its slots follow: add_slots or add_run)."""
-        self.frames += 1
-        if self.t_first is None or t < self.t_first:
-            self.t_first = t
-        if self.t_last is None or t > self.t_last:
-            self.t_last = t
         self._n[u] = self._n.get(u, 0) + 1
         span = self._span.get(u)
         if span is None:
             self._span[u] = [t, t]
         else:
-            if t < span[0]:
-                span[0] = t
-            if t > span[1]:
-                span[1] = t
+            span[0] = min(span[0], t)
+            span[1] = max(span[1], t)
         prev = self._prev.get(u)
+        if prev is not None and t < prev:
+            self.ordered = False
         if prev is not None and t - prev > self.min_gap_us:
             self._silences.append((prev, t, u))
         self._prev[u] = t
         srcs = self._sources.get(u)
         if srcs is None:
             srcs = self._sources[u] = set()
-        srcs.add(source)
-
-    def add_slots(self, u: int, slots: bytes) -> None:
-        """A level frame's slots, whole."""
-        v = int.from_bytes(slots.ljust(MAX_SLOTS, b"\0"), "big")
+        srcs.add(f.source)
+        v = int.from_bytes(f.slots.ljust(MAX_SLOTS, b"\0"), "big")
         ref = self._ref.get(u)
         if ref is None:
             self._ref[u] = v
-            self._ref_bytes[u] = slots.ljust(MAX_SLOTS, b"\0")
             self._diff[u] = 0
         else:
             self._diff[u] |= v ^ ref
 
-    def add_run(self, u: int, at: int, run: bytes) -> None:
-        """Slots ``at`` .. ``at + len(run)`` (0-based) of a level frame, the rest of which equals
-        its stream's previous frame (already added): the universe's first frame is known."""
-        whole = self._ref_bytes.get(u)
-        if whole is None:
-            raise ValueError(f"universe {u}: changed slots before any whole frame")
-        ref = whole[at:at + len(run)]
-        if run != ref:
-            x = int.from_bytes(run, "big") ^ int.from_bytes(ref, "big")
-            self._diff[u] |= x << (8 * (MAX_SLOTS - at - len(run)))
-
     def add_gap(self, g: Gap) -> None:
         self.gaps.append(g)
+
+    def to_state(self) -> dict:
+        """The accumulators as JSON-ready data (a ``.showrec``'s summary section), so that
+        :meth:`from_state` of it gives the same :meth:`result` without the frames."""
+        return {
+            "min_gap_us": self.min_gap_us, "frames": self.frames, "t_first": self.t_first, "t_last": self.t_last,
+            "universes": [[u, self._n.get(u, 0), self._span.get(u), sorted(self._sources.get(u, ())),
+                           self._non_level.get(u, 0), format(self._diff[u], "x") if u in self._diff else None]
+                          for u in sorted(set(self._n) | set(self._non_level))],
+            "silences": [list(x) for x in self._silences],
+            "gaps": [[g.start_us, g.end_us, g.universe, g.reason] for g in self.gaps],
+            "counts": self.counts,
+        }
+
+    @classmethod
+    def from_state(cls, state: dict) -> "TimelineSummary":
+        """The inverse of :meth:`to_state`; ValueError, KeyError or TypeError on data that is not one."""
+        acc = cls(int(state["min_gap_us"]))
+        acc.frames = int(state["frames"])
+        acc.t_first = None if state["t_first"] is None else int(state["t_first"])
+        acc.t_last = None if state["t_last"] is None else int(state["t_last"])
+        for u, n, span, sources, non_level, diff in state["universes"]:
+            u = int(u)
+            if n:
+                acc._n[u] = int(n)
+                acc._span[u] = [int(span[0]), int(span[1])]
+                acc._sources[u] = {str(x) for x in sources}
+            if non_level:
+                acc._non_level[u] = int(non_level)
+            if diff is not None:
+                value = int(diff, 16)
+                if value.bit_length() > 8 * MAX_SLOTS:
+                    raise ValueError("changed slots past the last")
+                acc._ref[u], acc._diff[u] = 0, value
+        acc._silences = [(int(a), int(b), int(u)) for a, b, u in state["silences"]]
+        acc.gaps = [Gap(int(a), int(b), None if u is None else int(u), str(r)) for a, b, u, r in state["gaps"]]
+        acc.counts = {str(k): int(v) for k, v in dict(state["counts"]).items()}
+        return acc
 
     def add_count(self, c: Count) -> None:
         self.counts[c.name] = self.counts.get(c.name, 0) + c.n
@@ -316,7 +325,8 @@ class TimelineSummary:
         gaps = [{"start_s": s(g.start_us), "end_s": s(g.end_us), "universe": g.universe,
                  "reason": g.reason or "gap marker"} for g in self.gaps]
         gaps += [{"start_s": s(a), "end_s": s(b), "universe": u, "reason": "silence"} for a, b, u in self._silences]
-        gaps.sort(key=lambda g: (g["start_s"], g["universe"] or 0))
+        # every field in the key: equal starts come out alike whatever order they were met in
+        gaps.sort(key=lambda g: (g["start_s"], g["universe"] or 0, g["end_s"], g["reason"]))
         end = max([self.t_last or 0] + [g.end_us for g in self.gaps]) if self.frames or self.gaps else 0
         return {
             "time_origin": "first frame",

@@ -108,7 +108,11 @@ def test_every_truncation_reads_back_the_complete_blocks(tmp_path):
         blocks = r.blocks
     assert len(blocks) >= 8
     index_at = struct.unpack("<Q", data[-16:-8])[0]
-    ends = [b.offset for b in blocks[1:]] + [index_at]  # where each block ends
+    # the last block ends where the summary section (before the index) starts
+    length, magic = showrec.SUMMARY_FOOT.unpack(data[index_at - showrec.SUMMARY_FOOT.size:index_at])
+    assert magic == showrec.SUMMARY_END
+    last_end = index_at - showrec.SUMMARY_FOOT.size - length - showrec.SUMMARY_HEAD.size
+    ends = [b.offset for b in blocks[1:]] + [last_end]  # where each block ends
     cut_points = sorted({blocks[0].offset, *ends, *(e - 1 for e in ends), *(e + 7 for e in ends), len(data) - 5})
     for cut in cut_points:
         cut_path = tmp_path / f"cut{cut}.showrec"

@@ -1,14 +1,19 @@
-"""``timeline info`` on a .showrec without building frames: the same summary, faster (issue 12).
+"""``timeline info`` on a .showrec from its summary section, not its frames (issue 12).
 
-``ShowrecReader.summary`` walks each block's records (a frame's time and
-source, a full frame's slots, a delta frame's changed runs) instead of
-decoding them into frames; where a file's frames go back in time or its
-blocks overlap it summarises the time-ordered frames as before. Either
-way the result equals the summary of the decoded, time-ordered frames.
+The writer keeps what ``timeline info`` reports as it writes (the
+accumulators of :class:`TimelineSummary`) and stores them before the
+index on close; ``ShowrecReader.summary`` reads them with the index,
+after checking every block's checksums, and decodes no frame. A file
+without the section (never closed, written before it existed, frames
+written out of time order) or with a damaged block is summarised from
+its decoded, time-ordered frames as before. Either way the result equals
+the summary of the decoded, time-ordered frames.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from pathlib import Path
 
 import pytest
@@ -44,7 +49,7 @@ def no_frames(monkeypatch):
     monkeypatch.setattr(showrec, "_decode_records", refuse)
 
 
-def test_a_recording_is_summarised_without_decoding_frames(tmp_path, monkeypatch):
+def test_a_closed_recording_is_summarised_without_decoding_frames(tmp_path, monkeypatch):
     """Two sources on universe 1 (sACN priority and sequence), a non-level START code, a
     silence over a second, a gap marker and counts, over many blocks of delta frames."""
     frames = fade_frames(600, universes=(1, 2, 3))
@@ -68,6 +73,8 @@ def test_a_recording_is_summarised_without_decoding_frames(tmp_path, monkeypatch
 
 
 def test_frames_out_of_order_fall_back_to_the_ordered_summary(tmp_path):
+    """Frames written out of time order get no summary section (its silences would need them
+    sorted): the reader decodes them, in time order."""
     frames = fade_frames(200)
     frames[10], frames[30] = frames[30], frames[10]  # a capture's reordered packets
     path = tmp_path / "sorted.showrec"
@@ -108,3 +115,28 @@ def test_real_recordings_summarise_alike(shared, tmp_path, monkeypatch, name):
     expected = ordered_summary(path)
     no_frames(monkeypatch)
     assert summary(path) == expected
+
+
+def test_a_file_without_the_section_or_never_closed_is_summarised_from_its_frames(tmp_path):
+    """A file the recorder never closed has no index and no section; one written before the
+    section existed (here: the section cut out, the index moved up) has an index only."""
+    path = tmp_path / "rec.showrec"
+    with ShowrecWriter(path, flush_interval_s=None, block_span_us=300_000) as w:
+        for f in fade_frames(120):
+            w.add_frame(f)
+    data = path.read_bytes()
+    index_at = struct.unpack("<Q", data[-16:-8])[0]
+    length, magic = showrec.SUMMARY_FOOT.unpack(data[index_at - showrec.SUMMARY_FOOT.size:index_at])
+    start = index_at - showrec.SUMMARY_FOOT.size - length - showrec.SUMMARY_HEAD.size
+    old = tmp_path / "old.showrec"
+    off = struct.pack("<Q", start)
+    old.write_bytes(data[:start] + data[index_at:-16] + off + struct.pack("<I", zlib.crc32(off)) + b"SREN")
+    unclosed = tmp_path / "unclosed.showrec"
+    unclosed.write_bytes(data[:start])
+    expected = ordered_summary(path)
+    for p, cleanly in ((old, True), (unclosed, False)):
+        with ShowrecReader(p) as r:
+            before = r.decoded_blocks
+            got = r.summary()
+            assert r.decoded_blocks - before >= len(r.blocks)  # every block decoded
+        assert got == {**expected, "closed_cleanly": cleanly}
