@@ -2,12 +2,18 @@
 
     python scripts/fuzz.py                       # 2,000 inputs per reader, seed 1
     python scripts/fuzz.py --inputs 10000 --seed 7 --only profile:gdtf --save
+    python scripts/fuzz.py --structured          # the hypothesis strategies, thousands of examples each
 
 Runs one child process per reader (two at a time on this 2-core machine),
 each under an address-space limit and a per-input timeout (tests/fuzz/harness.py),
 prints a Markdown table of outcomes per reader and every failure with its
 input; ``--save`` copies failing inputs into tests/fuzz/regressions/ to commit.
 Exit 1 when any input fails (traceback, hang, memory, crash).
+
+``--structured`` runs tests/fuzz/test_structured.py (hypothesis strategies for
+show files, venue.json, looks and .showrec layouts) under the randomized
+``showrender-long`` profile (3,000 examples per test) instead; hypothesis
+prints the smallest failing input it finds.
 """
 
 from __future__ import annotations
@@ -35,7 +41,17 @@ def main() -> int:
                     help="address space a child may add after its imports (MB)")
     ap.add_argument("--jobs", type=int, default=2, help="readers fuzzed at once")
     ap.add_argument("--save", action="store_true", help="copy failing inputs into tests/fuzz/regressions/")
+    ap.add_argument("--structured", action="store_true",
+                    help="run the hypothesis strategies (tests/fuzz/test_structured.py) at length instead")
     args = ap.parse_args()
+    if args.structured:
+        import os
+        import subprocess
+
+        root = Path(__file__).resolve().parents[1]
+        env = {**os.environ, "SHOWRENDER_HYPOTHESIS": "showrender-long"}
+        return subprocess.call([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                                str(root / "tests" / "fuzz" / "test_structured.py")], cwd=root, env=env)
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="showrender-fuzz-") as tmp:
         work = Path(tmp)
