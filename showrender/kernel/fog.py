@@ -162,7 +162,7 @@ def march_fog(
     weight = mask * hg_num * torch.exp(-sigma_t[..., None] * (r + t)) / (r2 * denom * denom.sqrt())
     if shadow_texels is not None:
         # World offsets from the light (3 multiply-adds a step), not the beam frame's.
-        wx, wy, wz = (origin_world[..., i, None] + t * dir_world[..., i, None] for i in range(3))
+        wx, wy, wz = (torch.addcmul(origin_world[..., i, None], t, dir_world[..., i, None]) for i in range(3))
         weight = weight * shadow_lookup(shadow_texels, shadow_offset[..., None], shadow_rows[..., None],
                                         wx, wy, wz, r)
     if gobos is None:  # open beams

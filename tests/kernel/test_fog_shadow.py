@@ -40,8 +40,9 @@ def _lookup(texels, rows, points):
     w = torch.as_tensor(points - LIGHT, dtype=torch.float32)
     dist = w.norm(dim=-1)
     shape = dist.shape
-    return shadow_lookup(texels.reshape(-1), torch.zeros(shape, dtype=torch.long), torch.full(shape, rows),
-                         w[..., 0], w[..., 1], w[..., 2], dist)
+    return shadow_lookup(texels.reshape(-1), torch.zeros(shape, dtype=torch.long),
+                         torch.full(shape, rows), w[..., 0].contiguous(), w[..., 1].contiguous(),
+                         w[..., 2].contiguous(), dist)
 
 
 def _box_sees(points):
