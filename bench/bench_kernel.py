@@ -14,6 +14,8 @@ fog rows time the whole relight with fog (its surface term included).
 ``--before DIR``: also time another checkout's kernel (for example main's,
 ``git worktree add --detach DIR main``) on the same case in this run, in a
 subprocess with ``PYTHONPATH=DIR``.
+
+    python bench/bench_kernel.py --fog-shadows [--compiled]   # the fog term with and without distance maps
 """
 
 from __future__ import annotations
@@ -191,6 +193,71 @@ def kernel_rows(args, dev, light_frames, with_new=True):
     return rows, scene, beams
 
 
+def fog_shadow_cost(args) -> None:
+    """The fog term with and without distance maps (issue 14), one thread, in one run.
+
+    Every light gets a 2048x1024 map (float16, as venues load them) of the floor and a
+    truss (a 10 m x 0.4 m box 1.5 m under the lights), so many fog samples are shadowed.
+    The fog term is the fog render minus the surface-only render; both are timed as the
+    best of ``--repeat``, wall and CPU seconds.
+    """
+    from synthetic import box_distance_map
+
+    torch.set_num_threads(1)  # a ratio: one thread, so the other jobs' load moves both alike
+    scene, beams = make_case(args.width, args.height, args.lights, args.looks, args.steps)
+    dev = torch.device(args.device)
+    st, bp, fog = to_torch(scene, beams, dev, args.width, args.height)
+    start = time.perf_counter()
+    storage = torch.float32 if args.shadow_float32 else torch.float16
+    maps = [torch.from_numpy(box_distance_map(p, [-5.0, 1.8, 4.4], [5.0, 2.2, 4.6], args.shadow_rows)).to(storage)
+            for p in scene["light_pos"]]
+    made = time.perf_counter() - start
+    print(f"# {len(maps)} maps {2 * args.shadow_rows}x{args.shadow_rows} made in {made:.1f} s")
+    # the same scene as to_torch's, with the maps
+    t = lambda a, dt=torch.float32: torch.as_tensor(a, dtype=dt, device=dev)  # noqa: E731
+    img = lambda a, c: t(a).reshape(args.height, args.width, *((c,) if c else ()))  # noqa: E731
+    shadowed = make_scene(img(scene["points"], 3), img(scene["hit"], 0),
+                          t(scene["passes"], torch.float16).reshape(args.lights, args.height, args.width, 3),
+                          t(scene["light_pos"]), t(np.full(args.lights, 1000.0)), t(scene["cam"]),
+                          img(scene["view"], 3), img(scene["t_max"], 0), t(scene["gobos"]),
+                          img(scene["jitter"], scene["jitter"].shape[1]), shadow_maps=[m.to(dev) for m in maps])
+    light_frames = args.lights * args.looks
+
+    def best(fn):
+        fn()  # warm-up
+        wall = cpu = math.inf
+        for _ in range(args.repeat):
+            w0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            if torch.cuda.is_available():
+                torch.cuda.synchronize()
+            wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - c0)
+        return wall, cpu
+
+    rows = {}
+    with torch.inference_mode():
+        surface = best(lambda: relight(st, bp, None, steps=args.steps))
+        rows["without maps"] = best(lambda: relight(st, bp, fog, steps=args.steps))
+        rows["with maps"] = best(lambda: relight(shadowed, bp, fog, steps=args.steps))
+        if args.compiled:  # the march through torch.compile, as a show render of 500+ images runs it
+            rows["without maps, compiled"] = best(lambda: relight(st, bp, fog, steps=args.steps, compiled=True))
+            rows["with maps, compiled"] = best(lambda: relight(shadowed, bp, fog, steps=args.steps, compiled=True))
+        a, b = relight(st, bp, fog, steps=args.steps), relight(shadowed, bp, fog, steps=args.steps)
+    print(f"# {args.width}x{args.height}, {args.lights} lights x {args.looks} looks, fog {args.steps} steps, "
+          f"1 thread, torch {torch.__version__}; the maps take {100 * (1 - float(b.sum() / a.sum())):.1f} % "
+          f"of the light away; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"{'fog term':<26} {'wall s':>8} {'cpu s':>8} {'light-frames/s':>15}")
+    for name, total in rows.items():
+        wall, cpu = total[0] - surface[0], total[1] - surface[1]
+        print(f"{name:<26} {wall:8.3f} {cpu:8.3f} {light_frames / wall:15.2f}")
+    for suffix in ("", ", compiled"):
+        if f"with maps{suffix}" in rows:
+            mapped, plain = rows[f"with maps{suffix}"], rows[f"without maps{suffix}"]
+            ratio_wall = (mapped[0] - surface[0]) / (plain[0] - surface[0])
+            ratio_cpu = (mapped[1] - surface[1]) / (plain[1] - surface[1])
+            print(f"with / without maps{suffix}: {ratio_wall:.2f}x wall, {ratio_cpu:.2f}x cpu (target <= 1.3x)")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--width", type=int, default=1280)
@@ -204,7 +271,15 @@ def main():
     ap.add_argument("--skip-naive", action="store_true")
     ap.add_argument("--before", type=Path, help="another checkout whose kernel to time in this run")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # the --before subprocess
+    ap.add_argument("--fog-shadows", action="store_true",
+                    help="only the fog term with and without distance maps (issue 14)")
+    ap.add_argument("--shadow-rows", type=int, default=1024, help="distance map height (width = 2x)")
+    ap.add_argument("--shadow-float32", action="store_true", help="maps stored as float32 (default float16)")
+    ap.add_argument("--compiled", action="store_true", help="with --fog-shadows: the compiled march too")
     args = ap.parse_args()
+    if args.fog_shadows:
+        fog_shadow_cost(args)
+        return
     torch.set_num_threads(args.threads)
     dev = torch.device(args.device)
     light_frames = args.lights * args.looks
