@@ -160,6 +160,238 @@ def render_cached(venue, dmx, rig, device, steps, dtype, compiled=False):
     return times, light_frames, stills, moving, cache_bytes, images
 
 
+# -- frame writes, step by step (issue 17) ------------------------------------------------------------
+
+def _clock():
+    """(CPU seconds of the whole process, all its threads; wall seconds)."""
+    return time.process_time(), time.perf_counter()
+
+
+def _timed(fn, items, repeat: int = 3):
+    """Best of ``repeat`` passes of ``fn`` over ``items``: (CPU ms, wall ms) per item, taken
+    from the pass with the least wall time (the machine is shared: the least-disturbed pass)."""
+    best = None
+    for _ in range(repeat):
+        c0, w0 = _clock()
+        for item in items:
+            fn(item)
+        c1, w1 = _clock()
+        run = ((c1 - c0) / len(items) * 1000, (w1 - w0) / len(items) * 1000)
+        if best is None or run[1] < best[1]:
+            best = run
+    return best
+
+
+def fade_frames(width: int, height: int, count: int, steps: int, device: torch.device, fixtures: int = 24):
+    """``count`` consecutive frames of the benchmark show's first fade (2 spots moving, 8
+    fixtures fading, 4 washes recolouring) at ``width`` x ``height``: the frames, the
+    kernel's CPU and wall ms per frame (cache warm: the fade's moving fixtures only), the
+    prepared show and the renderer's chunk of those frames."""
+    from showrender.pipeline.show_render import Chunk, Prepared
+
+    venue = make_venue(width, height, fixtures)
+    show = make_show(venue, fixtures)
+    dmx, rig = excerpt(venue, show)
+    seg = next(s for s in dmx.segments() if s.kind == "transition")
+    frames = list(range(seg.start, min(seg.stop, seg.start + count + 1)))
+    looks = [rig.look(dmx.state_at(i / FPS), i / FPS) for i in frames]
+    cache = ContributionCache(venue, device, steps, 0, show.fog, resolve_dtype("auto", device))
+    images = cache.render(looks[:1])  # the cold start: every lit fixture once, not a fade frame's cost
+    c0, w0 = _clock()
+    images += cache.render(looks[1:])
+    c1, w1 = _clock()
+    n = len(looks) - 1
+    prep = Prepared(show, venue, rig, FPS, dmx.frame_count, dmx.segments(), dmx.state_at)
+    return images[1:], ((c1 - c0) / n * 1000, (w1 - w0) / n * 1000), prep, Chunk(seg, frames[1], frames[-1] + 1)
+
+
+def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: torch.device) -> None:
+    """Per-frame CPU and wall ms of each step of writing a fade frame, at each size, beside
+    the kernel's time for the same frames; EXR bytes per frame per compression."""
+    import os
+
+    import OpenEXR
+
+    from showrender.formats.display_image import write_png
+    from showrender.formats.exr import COMPRESSIONS, to_half, write_exr
+    from showrender.formats.video import VideoWriter
+    from showrender.pipeline.display import to_display
+    from showrender.pipeline.show_render import Renderer, RenderOptions
+
+    print(f"frame writes, step by step: {count} fade frames per size, best of 3; CPU = the process's CPU time "
+          f"(all threads), wall = elapsed; torch {torch.get_num_threads()} threads, load average "
+          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    print(f"{'size':>10} {'step':<26} {'CPU ms':>8} {'wall ms':>8} {'bytes':>10}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for width, height in sizes:
+            images, kernel, prep, chunk = fade_frames(width, height, count, steps, device)
+            renderer = Renderer(prep, Path(tmp), RenderOptions(out=Path(tmp), device=str(device), progress=False))
+            headers = [renderer.header(chunk, chunk.start + k, "0" * 64) for k in range(len(images))]
+            size = f"{width}x{height}"
+
+            def row(step, t, nbytes=None):
+                print(f"{size:>10} {step:<26} {t[0]:8.1f} {t[1]:8.1f} {'' if nbytes is None else f'{nbytes:10.0f}'}",
+                      flush=True)
+
+            row(f"kernel (fog {steps}, 2 moving)", kernel)
+            halves = [to_half(img) for img in images]
+            row("half conversion", _timed(to_half, images))
+            row("display transform", _timed(lambda h: to_display(h, 0.0), halves))
+            rgb8 = [to_display(h, 0.0) for h in halves]
+            png = Path(tmp) / "f.png"
+            row("PNG (zlib 3, Sub)", _timed(lambda r: write_png(png, r), rgb8), png.stat().st_size)
+            items = list(zip(halves, headers))
+            for threads in (2, 1):
+                OpenEXR.set_global_thread_count(threads)
+                for comp in COMPRESSIONS:
+                    exr = Path(tmp) / "f.exr"
+                    sizes_b = []
+
+                    def one(item):
+                        write_exr(exr, item[0], header=item[1], compression=comp)
+                        sizes_b.append(exr.stat().st_size)
+
+                    row(f"EXR {comp}, {threads} thread(s)", _timed(one, items), sum(sizes_b) / len(sizes_b))
+            OpenEXR.set_global_thread_count(os.cpu_count() or 1)
+
+            def movie(frames):
+                w = VideoWriter(Path(tmp) / "m.mp4", width, height, FPS, "h264", 18)
+                for r in frames:
+                    w.write(r)
+                w.close()
+
+            c0, w0 = _clock()
+            movie(rgb8)
+            c1, w1 = _clock()
+            row("H.264 (CRF 18, veryfast)", ((c1 - c0) / len(rgb8) * 1000, (w1 - w0) / len(rgb8) * 1000),
+                (Path(tmp) / "m.mp4").stat().st_size / len(rgb8))
+
+
+def write_split(size: tuple[int, int], frames: int, moving: int, steps: int, device: torch.device,
+                configs: list[tuple[int, int, int]]) -> None:
+    """The renderer's own loop (kernel, files, movie) over ``frames`` frames of the first fade,
+    once per (torch threads, OpenEXR threads, frames written ahead) in ``configs``: which
+    split of the 2 cores writes a frame soonest. Same frames, same process, one after another."""
+    import os
+
+    from showrender.formats.exr import set_threads
+    from showrender.pipeline.show_render import Chunk, Movie, Prepared, Renderer, RenderOptions
+
+    width, height = size
+    venue = make_venue(width, height, 24)
+    show = make_show(venue, 24, moving=moving)
+    dmx, rig = excerpt(venue, show)
+    segs = dmx.segments()
+    seg = next(s for s in segs if s.kind == "transition")
+    unit = [Chunk(seg, seg.start, min(seg.stop, seg.start + frames))]
+    prep = Prepared(show, venue, rig, FPS, dmx.frame_count, segs, dmx.state_at)
+    threads0 = torch.get_num_threads()
+    print(f"write split at {width}x{height}, {frames} frames of a fade with {moving} spot(s) moving, EXR + PNG + "
+          f"H.264 (the renderer's loop, cold cache each time), load average "
+          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    print(f"{'torch thr':>9} {'EXR thr':>7} {'ahead':>5} {'CPU ms/frame':>12} {'wall ms/frame':>13}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for torch_threads, exr_threads, ahead in configs:
+            opts = RenderOptions(out=Path(tmp), device=str(device), fog_steps=steps, progress=False, write_ahead=ahead)
+            renderer = Renderer(prep, Path(tmp), opts)
+            renderer.thread_split = lambda depth, split=(torch_threads, exr_threads): split  # this run's split
+            movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
+            c0, w0 = _clock()
+            renderer.render(unit, movie)
+            movie.close()
+            c1, w1 = _clock()
+            n = unit[0].stop - unit[0].start
+            print(f"{torch_threads:>9} {exr_threads:>7} {ahead:>5} {(c1 - c0) / n * 1000:12.0f} "
+                  f"{(w1 - w0) / n * 1000:13.0f}", flush=True)
+    torch.set_num_threads(threads0)
+    set_threads(None)
+
+
+def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int = 1_440) -> None:
+    """Bytes and write time per compression on real rendered frames: every ``every``-th EXR
+    of each render folder (holds and fade frames apart) read back and written again with
+    each compression, and a 2-hour show's total (``fades`` fade frames and ``holds`` hold
+    stills, as the benchmark show's composition gives) at the folder's size and at 1280x720
+    (bytes scaled by the pixel count)."""
+    import os
+
+    from showrender.formats.exr import COMPRESSIONS, read_exr, read_exr_header, to_half, write_exr
+
+    print(f"EXR bytes and write time per compression on rendered frames (every {every}-th), OpenEXR pool as the "
+          f"render sets it beside the writer (1 thread); 2-hour show = {fades} fade frames + {holds} hold stills; "
+          f"load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    from showrender.formats.exr import set_threads
+
+    set_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        for folder in folders:
+            kinds = {"hold": sorted((folder / "holds").glob("*.exr"))[::1],
+                     "fade": sorted((folder / "frames").glob("*.exr"))[::every]}
+            print(f"{folder}: {len(kinds['hold'])} hold stills, {len(kinds['fade'])} fade frames")
+            images = {k: [] for k in kinds}
+            for kind, paths in kinds.items():
+                for path in paths:
+                    pixels, _ = read_exr(path)
+                    images[kind].append((to_half(pixels[:, :, :3]), read_exr_header(path)))
+            h, w = images["fade"][0][0].shape[:2] if images["fade"] else images["hold"][0][0].shape[:2]
+            to_hd = 1280 * 720 / (w * h)
+            print(f"{'compression':>11} {'hold MB':>8} {'fade MB':>8} {'CPU ms':>7} {'wall ms':>8} "
+                  f"{'GB/2h here':>10} {'GB/2h 720p':>10}   ({w}x{h})")
+            for comp in COMPRESSIONS:
+                sizes = {k: [] for k in kinds}
+                c0, w0 = _clock()
+                for kind, items in images.items():
+                    for n, (half, header) in enumerate(items):
+                        out = write_exr(Path(tmp) / f"{kind}{n}.exr", half, header=header, compression=comp)
+                        sizes[kind].append(out.stat().st_size)
+                c1, w1 = _clock()
+                count = sum(len(v) for v in sizes.values())
+                mb = {k: (sum(v) / len(v) / 1e6 if v else 0.0) for k, v in sizes.items()}
+                total = (mb["fade"] * fades + mb["hold"] * holds) / 1000
+                print(f"{comp:>11} {mb['hold']:8.3f} {mb['fade']:8.3f} {(c1 - c0) / count * 1000:7.1f} "
+                      f"{(w1 - w0) / count * 1000:8.1f} {total:10.1f} {total * to_hd:10.1f}", flush=True)
+            pngs = sorted((folder / "frames").glob("*.png"))[::every]
+            if pngs:
+                mb_png = sum(p.stat().st_size for p in pngs) / len(pngs) / 1e6
+                print(f"  PNG previews of fades: {mb_png:.3f} MB each, {mb_png * fades / 1000:.1f} GB per 2-hour show "
+                      f"here ({mb_png * fades / 1000 * to_hd:.1f} GB at 1280x720) with render.previews: all")
+            for movie in sorted(folder.glob("*.mp4")):
+                print(f"  movie {movie.name}: {movie.stat().st_size / 1e6:.1f} MB")
+    set_threads(None)
+
+
+def add_write_options(ap: argparse.ArgumentParser) -> None:
+    """The frame-write measurements' options (each runs alone, instead of the excerpt)."""
+    ap.add_argument("--write-steps", metavar="WxH,...", help="time each step of writing a fade frame at these "
+                    "sizes (e.g. 960x540,1280x720,1920x1080) and stop")
+    ap.add_argument("--write-frames", type=int, default=8, help="fade frames per size for --write-steps")
+    ap.add_argument("--write-split", metavar="WxH", help="the renderer's loop at this size once per thread split "
+                    "(--split-configs) and stop")
+    ap.add_argument("--split-frames", type=int, default=30, help="fade frames per split for --write-split")
+    ap.add_argument("--write-sizes", metavar="DIR,...", help="EXR bytes and write time per compression on the "
+                    "frames of these render folders (e.g. a demo render) and stop")
+    ap.add_argument("--sizes-every", type=int, default=4, help="every n-th fade frame for --write-sizes")
+    ap.add_argument("--split-configs", default="2:2:0,2:2:2,2:1:2,2:0:2,1:1:2,1:0:2,1:2:0",
+                    help="TORCH_THREADS:EXR_THREADS:FRAMES_AHEAD,... (ahead 0: the serial loop)")
+
+
+def run_write_options(args, device: torch.device) -> bool:
+    """Runs the frame-write measurement asked for; False when none was."""
+    if args.write_steps:
+        sizes = [tuple(int(v) for v in s.split("x")) for s in args.write_steps.split(",")]
+        write_steps(sizes, args.write_frames, args.steps, device)
+        return True
+    if args.write_sizes:
+        write_sizes([Path(p) for p in args.write_sizes.split(",")], args.sizes_every)
+        return True
+    if args.write_split:
+        configs = [tuple(int(v) for v in c.split(":")) for c in args.split_configs.split(",")]
+        write_split(tuple(int(v) for v in args.write_split.split("x")), args.split_frames, args.moving, args.steps,
+                    device, configs)
+        return True
+    return False
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=int, default=1280)
@@ -177,6 +409,7 @@ def main() -> None:
     ap.add_argument("--skip-ratio", action="store_true", help="leave out the 1-of-96 measurement")
     ap.add_argument("--workers", type=int, default=0,
                     help="measure the render on a local Dask cluster of N one-thread workers instead (bench_workers)")
+    add_write_options(ap)
     args = ap.parse_args()
     if args.workers:
         bench_workers(args)
@@ -186,6 +419,8 @@ def main() -> None:
     print(f"machine: {platform.machine()}, {torch.get_num_threads()} torch threads, {platform.processor() or '?'}; "
           f"torch {torch.__version__}; device {device}"
           + (f" ({torch.cuda.get_device_name(device)})" if device.type == "cuda" else ""))
+    if run_write_options(args, device):
+        return
 
     venue = make_venue(args.width, args.height, args.fixtures)
     show = make_show(venue, args.fixtures, moving=args.moving)

@@ -17,7 +17,7 @@ Done in $((SECONDS - started)) s. Look at:
   the movie          $out/demo.mp4
   the contact sheet  $out/contact_sheet.png
   the check report   $out/check/index.html
-  every frame        $out/frames/ and $out/holds/ (linear EXR + PNG previews)
+  every frame        $out/frames/ and $out/holds/ (linear EXR; PNG previews of the holds)
 Next:
   showrender render cues/demo.yaml                  # the full-size render, into renders/demo/
   showrender show cues cues/demo.yaml               # the cue list as it will play

@@ -105,7 +105,7 @@ render:
   min_hold_s: 0.5              # recordings: a state stable this long is a hold
   shutter_deg: 360             # exposure per frame (strobes are integrated over it)
   exr_compression: zip         # zip | zips | piz | dwaa | dwab | none (half float)
-  png: true                    # a PNG preview beside every EXR
+  previews: holds              # PNG previews beside the EXRs: holds (each hold's still) | all (every fade frame too) | none
   video: {codec: h264, crf: 18}  # h264 | hevc10 | prores
   caption: movie               # cue + timecode burnt in: movie | previews | both | none
   chunk_frames: 240            # longest transition rendered as one independent chunk

@@ -7,6 +7,8 @@ from pathlib import Path
 import click
 
 from showrender.cli import params
+from showrender.formats.exr import COMPRESSIONS
+from showrender.model.show import PREVIEWS
 
 
 def _cue_range(text: str | None) -> tuple[float, float] | None:
@@ -58,7 +60,10 @@ def _workers(text: str) -> int | None:
 @click.option("--caption/--no-caption", default=None, help="Burn cue and timecode into the movie (or not).")
 @click.option("--captions", type=click.Choice(["movie", "previews", "both", "none"]), default=None,
               help="Where to burn cue and timecode in  [default: the show's render.caption]")
-@click.option("--exr-compression", type=click.Choice(["zip", "zips", "piz", "dwaa", "dwab", "none"]))
+@click.option("--exr-compression", type=click.Choice(list(COMPRESSIONS)),
+              help="Override the show's render.exr_compression (dwaa/dwab: lossy, smaller).")
+@click.option("--previews", type=click.Choice(list(PREVIEWS)), default=None,
+              help="PNG previews of the hold stills, of every frame, or none  [default: the show's render.previews]")
 @click.option("--compile/--no-compile", "compile_march", default=None,
               help="Fuse the fog march with torch.compile  [default: on from 500 images]")
 @click.option("--motion-samples", type=click.IntRange(1, 64), default=None,
@@ -77,7 +82,7 @@ def _workers(text: str) -> int | None:
 @click.option("--progress-every", type=click.FloatRange(min=0), default=30.0, show_default=True,
               help="Seconds between plain progress lines when stderr is not a terminal (a log, a pipe).")
 def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_scale, codec, caption, captions,
-        exr_compression, compile_march, motion_samples, workers, scheduler, part, assemble, no_video, allow_outside,
+        exr_compression, previews, compile_march, motion_samples, workers, scheduler, part, assemble, no_video, allow_outside,
         no_progress, progress_every):
     """Render SHOW (a show YAML): one still per hold, every transition frame.
 
@@ -98,7 +103,7 @@ def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_
         end_s=None if end is None else parse_time(end, loaded.fps),
         scale=scale, fog_steps=fog_steps, fog_scale=None if fog_scale is None else float(fog_scale), video=not no_video, codec=codec, caption=caption, captions=captions,
         exr_compression=exr_compression, progress=not no_progress, progress_every=progress_every, compile=compile_march,
-        motion_samples=motion_samples, workers=_workers(workers), scheduler=scheduler,
+        motion_samples=motion_samples, previews=previews, workers=_workers(workers), scheduler=scheduler,
         part=None if part is None else parse_part(part), assemble=assemble,
     )
     render_show(loaded, opts, echo=click.echo)

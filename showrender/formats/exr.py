@@ -91,15 +91,21 @@ def to_half(pixels) -> torch.Tensor:
     return t.to(torch.float32).clamp(-65504.0, 65504.0).to(torch.float16)
 
 
-def _use_threads() -> None:
-    """OpenEXR compresses line blocks on its own thread pool, which is off until sized
-    (ZIP at 1280x720: 62 ms on one thread, 32 ms on two)."""
+def set_threads(count: int | None = None) -> None:
+    """Size OpenEXR's thread pool, which compresses an image's line blocks in parallel
+    (0: in the writing thread; None: one per core). Process-wide."""
     import OpenEXR
 
     global _THREADS_SET
+    OpenEXR.set_global_thread_count(os.cpu_count() or 1 if count is None else count)
+    _THREADS_SET = True
+
+
+def _use_threads() -> None:
+    """OpenEXR's pool is off until sized: one thread per core unless :func:`set_threads`
+    chose (ZIP at 1280x720, idle 2-core CPU: 62 ms on one thread, 32 ms on two)."""
     if not _THREADS_SET:
-        OpenEXR.set_global_thread_count(os.cpu_count() or 1)
-        _THREADS_SET = True
+        set_threads()
 
 
 _THREADS_SET = False
@@ -130,7 +136,9 @@ def write_exr(
     if compression not in COMPRESSIONS:
         raise FormatError(path, "compression", f"expected one of {', '.join(COMPRESSIONS)}, found {compression!r}")
     if half:
-        planes = to_half(pixels).permute(2, 0, 1).contiguous().numpy()
+        # the planes by numpy, one thread: the render's writer thread calls this beside
+        # the kernel, and a torch copy here would start a second OpenMP team on its cores
+        planes = np.ascontiguousarray(to_half(pixels).numpy().transpose(2, 0, 1))
     else:
         planes = np.ascontiguousarray(np.moveaxis(np.asarray(pixels, dtype=np.float32), 2, 0))
     chans = dict(zip(channels, planes))

@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from showrender.errors import FormatError, NotMine
 from showrender.formats.limits import check_show_length
+from showrender.formats.exr import COMPRESSIONS
 from showrender.formats.registry import Format, registry
 from showrender.formats.show_patch import patch_from_doc
 from showrender.formats.venue_json import read_venue_json
@@ -32,7 +33,8 @@ from showrender.formats.yaml_fields import load_yaml, located
 from showrender.model.look import Fog
 from showrender.model.venue import mark_aim_name
 from showrender.model.show import (
-    DEFAULT_FOG_SCALE, FOG_SCALES, Cue, Effect, FixtureLevels, MediaSpec, RenderSettings, Section, Show, VideoSettings,
+    DEFAULT_EXR_COMPRESSION, DEFAULT_FOG_SCALE, DEFAULT_PREVIEWS, FOG_SCALES, PREVIEWS, Cue, Effect, FixtureLevels,
+    MediaSpec, RenderSettings, Section, Show, VideoSettings,
 )
 
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -108,8 +110,9 @@ class RenderDoc(_Model):
     seed: int = 0
     min_hold_s: Annotated[float, Field(gt=0)] = 0.5
     shutter_deg: Annotated[float, Field(gt=0, le=360)] = 360.0
-    exr_compression: Literal["zip", "zips", "piz", "dwaa", "dwab", "none"] = "zip"
-    png: bool = True
+    exr_compression: Literal[COMPRESSIONS] = DEFAULT_EXR_COMPRESSION
+    png: bool = True  # the older switch: false is previews: none
+    previews: Literal[PREVIEWS] | None = None
     video: VideoDoc = Field(default_factory=VideoDoc)
     chunk_frames: Annotated[int, Field(ge=1, le=100000)] = 240
     cache_dtype: Literal["auto", "float16", "float32"] = "auto"
@@ -264,9 +267,15 @@ def read_show(path: str | Path, allow_outside: bool = False) -> Show:
     elif "caption" in r.video.model_fields_set and r.video.caption != (caption in ("movie", "both")):
         raise where.fail("render.caption", f"render.caption is {caption!r} but render.video.caption is "
                                            f"{str(r.video.caption).lower()}: give one of them")
+    previews = r.previews
+    if previews is None:
+        previews = DEFAULT_PREVIEWS if r.png else "none"
+    elif "png" in r.model_fields_set and r.png != (previews != "none"):
+        raise where.fail("render.previews", f"render.previews is {previews!r} but render.png is "
+                                            f"{str(r.png).lower()}: give one of them")
     render = RenderSettings(
         fog_steps=r.fog_steps, seed=r.seed, min_hold_s=r.min_hold_s, shutter_deg=r.shutter_deg,
-        exr_compression=r.exr_compression, png=r.png,
+        exr_compression=r.exr_compression, png=previews != "none", previews=previews,
         video=VideoSettings(r.video.codec, r.video.crf, r.video.caption),
         chunk_frames=r.chunk_frames, cache_dtype=r.cache_dtype, motion_samples=r.motion_samples,
         caption=caption, fog_scale=r.fog_scale,

@@ -124,6 +124,11 @@ FOG_SCALES = (1.0, 0.5, 0.25)
 # Measured (docs/rendering.md): at 0.5 the Mitsuba fog case keeps 53 dB at 8 steps (52.7 at 1)
 # for a quarter of the marched rays.
 DEFAULT_FOG_SCALE = 0.5
+# which images get a PNG preview beside their EXR (docs/show.md, "Frame writes"): a fade
+# frame's PNG costs as much CPU as its EXR and the movie already shows every fade frame
+PREVIEWS = ("holds", "all", "none")
+DEFAULT_PREVIEWS = "holds"
+DEFAULT_EXR_COMPRESSION = "zip"  # one of formats/exr.py's COMPRESSIONS (docs/show.md, "Frame writes")
 
 
 @dataclass(frozen=True)
@@ -135,13 +140,15 @@ class RenderSettings:
     (motion blur of moves, spins and strobes; 1: none); ``caption``: where the cue and
     timecode are burnt in: ``movie``, ``previews`` (the PNGs), ``both`` or ``none``;
     ``fog_scale``: the fog term is marched at this fraction of the width and height
-    (one of ``FOG_SCALES``) and upsampled guided by the depth."""
+    (one of ``FOG_SCALES``) and upsampled guided by the depth;
+    ``previews``: which images get a PNG preview beside their EXR: ``holds`` (each hold's
+    still), ``all`` (every fade frame too) or ``none``; ``png`` is False only for ``none``."""
 
     fog_steps: int = 8
     seed: int = 0
     min_hold_s: float = 0.5
     shutter_deg: float = 360.0
-    exr_compression: str = "zip"
+    exr_compression: str = DEFAULT_EXR_COMPRESSION
     png: bool = True
     video: VideoSettings = VideoSettings()
     chunk_frames: int = 240
@@ -149,6 +156,7 @@ class RenderSettings:
     motion_samples: int = 1
     caption: str = "none"        # movie | previews | both | none
     fog_scale: float = DEFAULT_FOG_SCALE
+    previews: str = DEFAULT_PREVIEWS  # holds | all | none (render.png: false is none)
 
 
 @dataclass(frozen=True)

@@ -7,10 +7,13 @@ applied per channel; the transfer function is the sRGB piecewise curve
 :func:`to_display`, run on every frame of a show render, looks the 8-bit
 code up by the pixel's half-float value (the precision the EXR stores):
 the 65,536-entry table for an exposure is made once by the float32 maths
-below, so a preview is exactly the display of the stored EXR pixel. At
-1280x720 on a 2-core CPU the lookup takes 12 ms against 37 ms for the
-maths per pixel; against the float32 maths, 0.3 % of the codes of a show
-frame move by one.
+below, so a preview is exactly the display of the stored EXR pixel;
+against the float32 maths, 0.3 % of the codes of a show frame move by one.
+The lookup is numpy's ``take`` on the half's bits read as uint16: one
+thread, no torch intra-op pool (so it runs beside the kernel on the
+render's writer thread without a second OpenMP team), 5.3 ms of CPU at
+1280x720 against 42 ms for torch's indexing with two threads on a loaded
+2-core CPU, the same codes.
 """
 
 from __future__ import annotations
@@ -58,17 +61,20 @@ def srgb_encode(x: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
-def display_table(exposure_ev: float) -> torch.Tensor:
-    """The uint8 display code of every float16 bit pattern after ``exposure_ev`` stops.
+def display_table(exposure_ev: float) -> np.ndarray:
+    """(65536,) uint8: the display code of every float16 bit pattern, indexed by the
+    pattern as an unsigned 16-bit integer, after ``exposure_ev`` stops.
 
     NaN and negative values display black, +inf white.
     """
-    value = torch.arange(-32768, 32768, dtype=torch.int32).to(torch.int16).view(torch.float16).float()
+    value = torch.arange(0, 65536, dtype=torch.int32).to(torch.int16).view(torch.float16).float()
     value = torch.nan_to_num(value, nan=0.0) * float(2.0**exposure_ev)
-    return (srgb_encode_tensor(tone_map_tensor(value)) * 255.0).round_().to(torch.uint8)
+    table = (srgb_encode_tensor(tone_map_tensor(value)) * 255.0).round_().to(torch.uint8).numpy()
+    table.flags.writeable = False  # shared by every caller through the cache
+    return table
 
 
 def to_display(rgb: np.ndarray | torch.Tensor, exposure_ev: float = 0.0) -> np.ndarray:
     """(..., 3) linear radiance to uint8 sRGB after ``exposure_ev`` stops (see the module's docstring)."""
-    bits = to_half(rgb).cpu().contiguous().view(torch.int16).to(torch.int32) + 32768
-    return display_table(float(exposure_ev))[bits].numpy()
+    bits = np.ascontiguousarray(to_half(rgb).cpu().numpy()).view(np.uint16)
+    return np.take(display_table(float(exposure_ev)), bits)

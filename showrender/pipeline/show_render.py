@@ -23,7 +23,7 @@ One render writes into a folder at a time (``pipeline/render_lock.py``).
 Output folder (default ``renders/<show name>/``)::
 
     holds/cue_<n>.exr|.png        one still per hold
-    frames/f<frame>.exr|.png       every transition frame
+    frames/f<frame>.exr            every transition frame (and its .png with render.previews: all)
     <show>.mp4                     the whole range at fps, holds repeated
     segments/u<first>-<last>.<key>.mp4   each unit's part of the movie
     contact_sheet.png              every hold's still, labelled
@@ -58,7 +58,7 @@ import numpy as np
 from showrender.errors import ShowrenderError
 from showrender.formats.atomic import TEMP_NAME, write_text_atomic
 from showrender.model.look import Look
-from showrender.model.show import Segment, Show
+from showrender.model.show import PREVIEWS, Segment, Show
 from showrender.pipeline.cache import ContributionCache, resolve_dtype
 from showrender.pipeline.display import to_display
 from showrender.pipeline.playback import (
@@ -103,6 +103,9 @@ class RenderOptions:
     connect_timeout_s: float = 20.0  # reaching a --scheduler
     split: bool = True  # False: a recording's hold split is left to the caller (segments [], the
     # timeline's warnings not yet added): showrender check splits in its one pass over the file
+    previews: str | None = None  # holds | all | none, over the show's render.previews
+    write_ahead: int | None = None  # frames written on a thread beside the kernel; None: frame_writes.WRITE_AHEAD
+    threads: int | None = None  # torch intra-op threads while rendering; None: the cores but the writer's
 
 
 @dataclass
@@ -286,9 +289,20 @@ def frame_name(i: int) -> str:
     return f"frames/f{i:06d}"
 
 
-def chunk_files(chunk: Chunk, png: bool) -> list[str]:
+def has_preview(chunk: Chunk, previews: str | bool) -> bool:
+    """Whether ``chunk``'s images get a PNG beside their EXR under ``render.previews``
+    (``holds``: a hold's still only, not a live hold's frames; ``all``; ``none``; a bool
+    is the older ``png`` switch: True is ``all``)."""
+    if isinstance(previews, bool):
+        return previews
+    return previews == "all" or (previews == "holds" and chunk.still)
+
+
+def chunk_files(chunk: Chunk, previews: str | bool) -> list[str]:
+    """The files of ``chunk``, EXR then PNG (if ``previews`` gives it one, :func:`has_preview`)."""
     names = [hold_name(chunk.segment)] if chunk.still else [frame_name(i) for i in range(chunk.start, chunk.stop)]
-    return [n + ext for n in names for ext in ([".exr", ".png"] if png else [".exr"])]
+    exts = [".exr", ".png"] if has_preview(chunk, previews) else [".exr"]
+    return [n + ext for n in names for ext in exts]
 
 
 class Renderer:
@@ -305,7 +319,10 @@ class Renderer:
         self.fog_step = fog_step_of(self.fog_scale)
         self.dtype = resolve_dtype(self.show.render.cache_dtype, self.device)
         self.compression = opts.exr_compression or self.show.render.exr_compression
-        self.png = self.show.render.png
+        self.previews = opts.previews or self.show.render.previews
+        if self.previews not in PREVIEWS:
+            raise ShowrenderError(f"previews {self.previews!r}: expected one of {', '.join(PREVIEWS)}")
+        self.png = self.previews != "none"  # any previews (the fingerprint's "png", as before render.previews)
         self.samples = opts.motion_samples or self.show.render.motion_samples
         mode = opts.captions or self.show.render.caption
         if mode not in CAPTION_MODES:
@@ -449,9 +466,9 @@ class Renderer:
         version), ``incomplete`` (files missing, the rest right) or ``new`` (none there)."""
         from showrender.formats.exr import read_exr_header
 
-        names = [n for c in unit for n in chunk_files(c, False)]
+        names = [(n, has_preview(c, self.previews)) for c in unit for n in chunk_files(c, False)]
         found = missing = 0
-        for name in names:
+        for name, png in names:
             path = self.out / name
             if not path.is_file():
                 missing += 1
@@ -463,7 +480,7 @@ class Renderer:
                 made_by = None
             if made_by != fingerprint:
                 return "changed"
-            if self.png and not path.with_suffix(".png").is_file():
+            if png and not path.with_suffix(".png").is_file():
                 missing += 1
         if found == 0:
             return "new"
@@ -475,9 +492,13 @@ class Renderer:
         frame to ``movie`` and calling ``on_image(chunk, frame)`` after each image's files;
         returns the EXRs written. Every file of the unit is written (a file from an
         earlier render is replaced), the PNG before the EXR: the EXR, which carries the
-        fingerprint, is the mark that the frame is complete."""
-        from showrender.formats.display_image import write_png
-        from showrender.formats.exr import to_half, write_exr
+        fingerprint, is the mark that the frame is complete.
+
+        The files are written on a writer thread while the kernel renders the next
+        frames (``pipeline/frame_writes.py``; ``RenderOptions.write_ahead`` frames in
+        flight, 0: in this thread), in order and byte-identical to the serial loop."""
+        from showrender.formats.exr import to_half
+        from showrender.pipeline.frame_writes import WRITE_AHEAD, WriteAhead, split_threads
 
         prep = self.prep
         jobs = [(c, i) for c in unit for i in ([c.start] if c.still else range(c.start, c.stop))]
@@ -485,27 +506,62 @@ class Renderer:
         cache = ContributionCache(prep.venue, self.device, self.steps, self.show.render.seed, self.show.fog,
                                   self.dtype, compiled=self.compiled, fog_step=self.fog_step)
         written = 0
-        for (chunk, i), img in zip(jobs, self._frames(cache.iter_render(looks), jobs)):
-            self.cache_bytes = max(self.cache_bytes, cache.bytes_held)
-            name = hold_name(chunk.segment) if chunk.still else frame_name(i)
-            exr, png = self.out / f"{name}.exr", self.out / f"{name}.png"
-            half = to_half(img)  # once, for the EXR and the display alike
+
+        def write(job) -> None:
+            nonlocal written
+            written += self._write_frame(*job, fingerprint, movie)
+
+        depth = WRITE_AHEAD if self.opts.write_ahead is None else self.opts.write_ahead
+        writer = WriteAhead(write, depth)
+        with split_threads(*self.thread_split(depth)):
             try:
-                rgb8 = to_display(half, self.show.exposure_ev) if (self.png or movie is not None) else None
-                if self.png:
-                    write_png(png, _caption(rgb8, caption_text(chunk, i, prep.fps)) if self.preview_caption else rgb8)
-                write_exr(exr, half, header=self.header(chunk, i, fingerprint), half=True,
-                          compression=self.compression)
-                written += 1
-                if movie is not None:
-                    movie.add(chunk, i, rgb8)
-            except ShowrenderError as err:
-                raise ShowrenderError(f"{err} (every file already written is complete; "
-                                      "free some space and rerun with --resume)") from None
-            if on_image is not None:
-                on_image(chunk, i)
+                for (chunk, i), img in zip(jobs, self._frames(cache.iter_render(looks), jobs)):
+                    self.cache_bytes = max(self.cache_bytes, cache.bytes_held)
+                    # half once, here beside the kernel (torch's threads), for the EXR and the display alike
+                    for done in writer.put((chunk, i, to_half(img))):
+                        if on_image is not None:
+                            on_image(done[0], done[1])
+                for done in writer.finish():
+                    if on_image is not None:
+                        on_image(done[0], done[1])
+            finally:
+                writer.abort()  # Ctrl-C or a kernel error: the writer stops before we go on
         self.light_frames += cache.light_frames
         return written
+
+    def thread_split(self, depth: int) -> tuple[int, int]:
+        """(torch intra-op threads, OpenEXR pool threads) while a unit renders: with a writer
+        thread, the kernel leaves it one core (``frame_writes.kernel_threads``) and OpenEXR
+        compresses on one pool thread; serially, torch's own count and one pool thread per
+        core, as before. ``RenderOptions.threads`` sets torch's count."""
+        from showrender.pipeline.frame_writes import EXR_THREADS_AHEAD, kernel_threads, usable_cores
+
+        if depth > 0:
+            return self.opts.threads or kernel_threads(), EXR_THREADS_AHEAD
+        import torch
+
+        return self.opts.threads or torch.get_num_threads(), usable_cores()
+
+    def _write_frame(self, chunk: Chunk, i: int, half, fingerprint: str, movie: Movie | None) -> int:
+        """One image's files (PNG if previews are on, then the EXR) and its movie frame;
+        returns the EXRs written (1). A write error is one line saying what is safe."""
+        from showrender.formats.display_image import write_png
+        from showrender.formats.exr import write_exr
+
+        name = hold_name(chunk.segment) if chunk.still else frame_name(i)
+        exr, png = self.out / f"{name}.exr", self.out / f"{name}.png"
+        try:
+            png_too = has_preview(chunk, self.previews)
+            rgb8 = to_display(half, self.show.exposure_ev) if (png_too or movie is not None) else None
+            if png_too:
+                write_png(png, _caption(rgb8, caption_text(chunk, i, self.prep.fps)) if self.preview_caption else rgb8)
+            write_exr(exr, half, header=self.header(chunk, i, fingerprint), half=True, compression=self.compression)
+            if movie is not None:
+                movie.add(chunk, i, rgb8)
+        except ShowrenderError as err:
+            raise ShowrenderError(f"{err} (every file already written is complete; "
+                                  "free some space and rerun with --resume)") from None
+        return 1
 
 
 def caption_text(chunk: Chunk, frame: int, fps: float) -> str:
@@ -800,22 +856,24 @@ def write_cue_split(prep: Prepared, out: Path) -> list[str]:
     return lines
 
 
-def manifest(prep: Prepared, chunks: list[Chunk], out: Path, extra: dict[str, str], png: bool,
+def manifest(prep: Prepared, chunks: list[Chunk], out: Path, extra: dict[str, str], png: str | bool,
              prints: dict[int, str] | None = None) -> dict:
-    """The folder's index; ``prints``: id(chunk) -> its unit's fingerprint, given to its files."""
+    """The folder's index; ``png``: ``render.previews`` (or the older bool); ``prints``:
+    id(chunk) -> its unit's fingerprint, given to its files."""
     files = []
     for c in chunks:
         seg = c.segment
         fp = {} if prints is None else {"fingerprint": prints[id(c)]}
+        exts = [".exr", ".png"] if has_preview(c, png) else [".exr"]
         if c.still:
-            for ext in ([".exr", ".png"] if png else [".exr"]):
+            for ext in exts:
                 files.append({"path": hold_name(seg) + ext, "kind": "hold", "cue": seg.cue, "label": seg.label,
                               "frames": [c.start, c.stop], "time_s": c.start / prep.fps,
                               "timecode": timecode(c.start, prep.fps), "duration_s": (c.stop - c.start) / prep.fps,
                               **fp})
         else:
             for i in range(c.start, c.stop):
-                for ext in ([".exr", ".png"] if png else [".exr"]):
+                for ext in exts:
                     files.append({"path": frame_name(i) + ext, "kind": "live hold" if c.live else seg.kind,
                                   "cue": seg.cue, "label": seg.label, "frame": i, "time_s": i / prep.fps,
                                   "timecode": timecode(i, prep.fps), **fp})
@@ -1167,7 +1225,7 @@ def _render_locked(prep: Prepared, opts: RenderOptions, out: Path, chunks: list[
         if sheet is not None:
             extra["contact sheet"] = sheet.name
         by_chunk = {id(c): f for u, f in zip(units, prints) for c in u}
-        _write_json(out / "manifest.json", manifest(prep, chunks, out, extra, renderer.png, by_chunk))
+        _write_json(out / "manifest.json", manifest(prep, chunks, out, extra, renderer.previews, by_chunk))
         if not here:
             sweep_stale_temps(out, everyone=True)  # a killed worker's, from any host (the lock is ours)
     return _summary(prep, opts, out, chunks, units, mine, results, renderer, movie_path, sheet, first, last,

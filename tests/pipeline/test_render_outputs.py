@@ -38,9 +38,9 @@ def decoded(movie: Path) -> np.ndarray:
 
 
 def test_caption_on_previews_and_not_in_the_movie(tmp_path):
-    plain = render(make_project(tmp_path / "a", CUES, width=96, height=64, extra="render: {caption: none}\n"),
+    plain = render(make_project(tmp_path / "a", CUES, width=96, height=64, extra="render: {caption: none, previews: all}\n"),
                    tmp_path / "plain")
-    shown = render(make_project(tmp_path / "b", CUES, width=96, height=64, extra="render: {caption: previews}\n"),
+    shown = render(make_project(tmp_path / "b", CUES, width=96, height=64, extra="render: {caption: previews, previews: all}\n"),
                    tmp_path / "shown")
     for name in ("frames/f000015", "holds/cue_2_f000020"):
         exr, _ = read_exr(shown.out / f"{name}.exr")
@@ -52,7 +52,7 @@ def test_caption_on_previews_and_not_in_the_movie(tmp_path):
         assert np.array_equal(png8(plain.out / f"{name}.png"), clean)
     # the movie stays clean, as a resume rebuilds it from files too
     assert np.array_equal(decoded(shown.movie), decoded(plain.movie))
-    both = render(make_project(tmp_path / "c", CUES, width=96, height=64, extra="render: {caption: both}\n"),
+    both = render(make_project(tmp_path / "c", CUES, width=96, height=64, extra="render: {caption: both, previews: all}\n"),
                   tmp_path / "both")
     assert not np.array_equal(decoded(both.movie), decoded(plain.movie))
     assert np.array_equal(png8(both.out / "frames/f000015.png"), png8(shown.out / "frames/f000015.png"))

@@ -111,10 +111,10 @@ def test_venue_version_and_options_are_in_the_fingerprint(tmp_path, monkeypatch)
 def test_resume_does_not_trust_files_it_did_not_make(tmp_path):
     show = make_project(tmp_path / "p", CUES, fog=FOG)
     out = tmp_path / "out"
-    render(show, out)
+    render(show, out, previews="all")
     (out / "frames" / "f000012.exr").write_bytes(b"not an exr")      # a damaged or foreign file
     (out / "frames" / "f000020.png").unlink()                          # a missing preview
-    s = render(show, out, resume=True)
+    s = render(show, out, resume=True, previews="all")
     assert s.skipped_chunks == 2 and s.rendered == {"changed": 1, "incomplete": 1}
     assert read_exr_header(out / "frames" / "f000012.exr")["showrender:fingerprint"]
     assert (out / "frames" / "f000020.png").is_file()

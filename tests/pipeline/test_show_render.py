@@ -69,7 +69,8 @@ def test_frame_counts_outputs_and_headers(tmp_path):
     s = render(show, out)
     assert s.frames == 40 and s.stills == 2 and s.transition_frames == 20
     assert len(list((out / "frames").glob("*.exr"))) == 20 and len(list((out / "holds").glob("*.exr"))) == 2
-    assert len(list((out / "frames").glob("*.png"))) == 20
+    # previews of the hold stills only (render.previews: holds, the default): the movie shows the fades
+    assert len(list((out / "frames").glob("*.png"))) == 0 and len(list((out / "holds").glob("*.png"))) == 2
     m = json.loads((out / "manifest.json").read_text())
     assert [f["path"] for f in m["files"] if f["kind"] == "hold"][:1] == ["holds/cue_1_f000000.exr"]
     assert {f["frame"] for f in m["files"] if f["kind"] == "transition"} == set(range(10, 30))

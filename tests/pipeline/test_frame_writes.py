@@ -1,0 +1,273 @@
+"""Frame writes: the writer thread beside the kernel, previews of holds or of every frame, EXR compressions."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from showfiles import make_project
+from showrender.cli.main import cli
+from showrender.errors import ShowrenderError
+from showrender.formats.exr import COMPRESSIONS, read_exr, read_exr_header, write_exr
+from showrender.formats.show_yaml import read_show
+from showrender.model.show import DEFAULT_EXR_COMPRESSION, DEFAULT_PREVIEWS, PREVIEWS
+from showrender.pipeline.frame_writes import WriteAhead
+from showrender.pipeline.show_render import RenderOptions, render_show
+
+FOG = "fog: {density: 0.05, albedo: 0.9, anisotropy: 0.2}\n"
+CUES = """  - {cue: 1, label: Dark, fade: 0, hold: 1, levels: {dim1: {intensity: 0}, spot1: {intensity: 0.3, aim: C}}}
+  - {cue: 2, label: Up, fade: 2, hold: 1, levels: {dim1: {intensity: 1}, spot1: {pan_deg: 20}}}
+"""
+
+
+def render(show_file, out, **kw):
+    return render_show(read_show(show_file), RenderOptions(out=out, progress=False, **kw), echo=lambda s: None)
+
+
+def files(out: Path) -> dict[str, str]:
+    """Every file of a render folder (the movie included) by its sha256."""
+    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(out.rglob("*")) if p.is_file()}
+
+
+# -- WriteAhead ------------------------------------------------------------------------------------------
+
+def test_writes_happen_in_order_on_another_thread_at_most_depth_behind():
+    caller = threading.get_ident()
+    gate = threading.Event()
+    seen: list[tuple[int, int]] = []
+
+    def write(item):
+        gate.wait(5)
+        seen.append((item, threading.get_ident()))
+
+    w = WriteAhead(write, depth=2)
+    w.put(0)
+    w.put(1)
+    w.put(2)                      # the writer holds 0, the queue 1 and 2: full
+    t0 = time.monotonic()
+    blocked = threading.Thread(target=w.put, args=(3,))
+    blocked.start()
+    blocked.join(0.3)
+    assert blocked.is_alive()     # a fourth frame waits: the kernel never runs more than depth ahead
+    gate.set()
+    blocked.join(5)
+    done = w.finish()
+    assert [i for i, _ in seen] == [0, 1, 2, 3]
+    assert all(ident != caller for _, ident in seen)
+    assert time.monotonic() - t0 < 5
+    assert done[-1] == 3
+
+
+def test_a_failed_write_stops_the_writer_and_is_raised_in_the_callers_thread():
+    written = []
+
+    def write(item):
+        if item == 2:
+            raise ShowrenderError(f"frame {item}: cannot write EXR: No space left on device")
+        written.append(item)
+
+    w = WriteAhead(write, depth=2)
+    with pytest.raises(ShowrenderError, match="frame 2: cannot write EXR"):
+        for i in range(50):
+            w.put(i)
+            time.sleep(0.002)
+        w.finish()
+    w.abort()
+    assert written == [0, 1]      # nothing after the failed frame is written
+
+
+def test_abort_writes_nothing_more_and_stops_the_thread():
+    started, release = threading.Event(), threading.Event()
+    written = []
+
+    def write(item):
+        started.set()
+        release.wait(5)
+        written.append(item)
+
+    w = WriteAhead(write, depth=2)
+    w.put(0)
+    w.put(1)
+    w.put(2)
+    started.wait(5)
+    threading.Timer(0.2, release.set).start()
+    w.abort()                      # 0 is being written: it finishes; 1 and 2 are dropped
+    assert written == [0]
+    assert not any(t.name == "showrender-writer" and t.is_alive() for t in threading.enumerate())
+
+
+def test_depth_zero_writes_in_the_callers_thread():
+    seen = []
+    w = WriteAhead(lambda item: seen.append(threading.get_ident()), depth=0)
+    assert w.put(1) == [1] and w.finish() == []
+    assert seen == [threading.get_ident()]
+
+
+# -- the render ------------------------------------------------------------------------------------------
+
+def test_written_ahead_or_serially_the_files_are_byte_identical(tmp_path):
+    show = make_project(tmp_path / "p", CUES, fog=FOG, width=64, height=40,
+                        extra="render: {fog_steps: 3, chunk_frames: 6, previews: all}\n")
+    serial = render(show, tmp_path / "serial", write_ahead=0)
+    ahead = render(show, tmp_path / "ahead", write_ahead=2)
+    a, b = files(serial.out), files(ahead.out)
+    assert len([n for n in a if n.startswith("frames/") and n.endswith(".png")]) == 20
+    assert a == b                  # EXRs, PNGs, the movie, the manifest, the contact sheet
+
+
+def test_progress_is_reported_from_the_callers_thread_after_each_images_files(tmp_path):
+    show = make_project(tmp_path / "p", CUES, fog=FOG, extra="render: {fog_steps: 2}\n")
+    from showrender.pipeline import show_render
+
+    prep = show_render.prepare(read_show(show), RenderOptions())
+    out = tmp_path / "out"
+    renderer = show_render.Renderer(prep, out, RenderOptions(out=out, write_ahead=2))
+    chunks, _, _ = show_render.plan_chunks(prep, RenderOptions())
+    caller, calls = threading.get_ident(), []
+
+    def on_image(chunk, frame):
+        name = show_render.hold_name(chunk.segment) if chunk.still else show_render.frame_name(frame)
+        calls.append((threading.get_ident(), (out / f"{name}.exr").is_file()))
+
+    written = sum(renderer.render(u, None, "f", on_image) for u in show_render.plan_units(chunks))
+    assert written == len(calls) == 22
+    assert all(ident == caller and there for ident, there in calls)
+
+
+def test_the_kernel_leaves_the_writer_a_core_and_torch_threads_are_put_back(tmp_path):
+    import torch
+
+    from showrender.pipeline import show_render
+    from showrender.pipeline.frame_writes import kernel_threads
+
+    assert kernel_threads(2) == 1 and kernel_threads(1) == 1 and kernel_threads(16) == 15
+    show = make_project(tmp_path / "p", CUES, fog=FOG, extra="render: {fog_steps: 2}\n")
+    prep = show_render.prepare(read_show(show), RenderOptions())
+    chunks, _, _ = show_render.plan_chunks(prep, RenderOptions())
+    before = torch.get_num_threads()
+    for ahead, threads, expected in ((2, None, kernel_threads()), (2, 3, 3), (0, None, before)):
+        renderer = show_render.Renderer(prep, tmp_path / "out", RenderOptions(write_ahead=ahead, threads=threads))
+        seen = []
+        renderer.render(show_render.plan_units(chunks)[0], None, "f", lambda c, i: seen.append(torch.get_num_threads()))
+        assert seen == [expected]
+        assert torch.get_num_threads() == before
+
+
+def test_ctrl_c_mid_render_stops_the_writer_and_resume_completes_it(tmp_path):
+    """A KeyboardInterrupt in the kernel's thread: the writer finishes its frame and stops,
+    no temp file is left and no file is written after; resume gives the clean render."""
+    show = make_project(tmp_path / "p", CUES, fog=FOG, extra="render: {fog_steps: 2, chunk_frames: 30}\n")
+    clean = render(show, tmp_path / "clean", video=False)
+    out = tmp_path / "broken"
+    from showrender.pipeline import show_render
+
+    prep = show_render.prepare(read_show(show), RenderOptions())
+    renderer = show_render.Renderer(prep, out, RenderOptions(out=out, write_ahead=2))
+    chunks, _, _ = show_render.plan_chunks(prep, RenderOptions())
+    unit = show_render.plan_units(chunks)[1]           # the fade and the hold after it
+    count = {"n": 0}
+
+    def interrupt(chunk, frame):
+        count["n"] += 1
+        if count["n"] == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        renderer.render(unit, None, renderer.fingerprints([unit])[0], interrupt)
+    assert not any(t.name == "showrender-writer" and t.is_alive() for t in threading.enumerate())
+    before = files(out)
+    time.sleep(0.3)
+    assert files(out) == before                          # nothing lands after the interrupt
+    assert not list(out.rglob(".*tmp*"))
+    for name in before:                                  # every EXR there is whole
+        if name.endswith(".exr"):
+            assert read_exr(out / name)[0].shape == (32, 48, 3)
+    render(show, out, video=False, resume=True)
+    assert {n: d for n, d in files(out).items() if n.endswith((".exr", ".png"))} == \
+        {n: d for n, d in files(clean.out).items() if n.endswith((".exr", ".png"))}
+
+
+# -- previews --------------------------------------------------------------------------------------------
+
+def test_previews_holds_all_or_none_and_the_older_png_switch(tmp_path):
+    assert DEFAULT_PREVIEWS in PREVIEWS
+    expected = {"holds": (2, 0), "all": (2, 20), "none": (0, 0)}
+    for mode, (holds, frames) in expected.items():
+        show = make_project(tmp_path / mode, CUES, fog=FOG, extra=f"render: {{fog_steps: 2, previews: {mode}}}\n")
+        s = render(show, tmp_path / f"out-{mode}")
+        assert len(list((s.out / "holds").glob("*.png"))) == holds
+        assert len(list((s.out / "frames").glob("*.png"))) == frames
+        listed = {f["path"] for f in json.loads((s.out / "manifest.json").read_text())["files"]}
+        assert {p for p in listed if p.endswith(".png") and "/" in p} == \
+            {str(p.relative_to(s.out)) for p in s.out.rglob("*.png") if p.parent != s.out}
+        assert (s.out / "contact_sheet.png").is_file() and s.movie.is_file()
+    assert read_show(make_project(tmp_path / "old", CUES, extra="render: {png: false}\n")).render.previews == "none"
+    assert read_show(make_project(tmp_path / "old2", CUES, extra="render: {png: true}\n")).render.previews == "holds"
+    with pytest.raises(ShowrenderError, match=r"line \d+: render.previews: render.previews is 'all' but render.png "
+                                              r"is false: give one of them"):
+        read_show(make_project(tmp_path / "bad", CUES, extra="render: {png: false, previews: all}\n"))
+    with pytest.raises(ShowrenderError, match=r"render.previews: input should be 'holds', 'all' or 'none', found 'fades'"):
+        read_show(make_project(tmp_path / "bad2", CUES, extra="render: {previews: fades}\n"))
+
+
+def test_resume_follows_the_previews_setting_and_the_movie_needs_no_fade_png(tmp_path):
+    show = make_project(tmp_path / "p", CUES, fog=FOG, extra="render: {fog_steps: 2, chunk_frames: 30}\n")
+    holds = render(show, tmp_path / "out")
+    assert not list((holds.out / "frames").glob("*.png"))
+    again = render(show, tmp_path / "out", resume=True)
+    assert again.skipped_chunks == 2 and again.images_written == 0   # no fade PNG is missing under holds
+    # the movie rebuilt from the EXRs of skipped units equals the one encoded from memory
+    import av
+
+    def decoded(movie):
+        with av.open(str(movie)) as c:
+            return np.stack([f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])])
+
+    assert np.array_equal(decoded(again.movie), decoded(holds.movie))
+    # asking for every preview makes the fades' units incomplete: rendered again, holds reused
+    more = render(show, tmp_path / "out", resume=True, previews="all")
+    assert more.rendered == {"incomplete": 1} and len(list((more.out / "frames").glob("*.png"))) == 20
+
+
+# -- compressions ----------------------------------------------------------------------------------------
+
+def test_every_compression_writes_a_file_readers_decode(tmp_path):
+    rng = np.random.default_rng(3)
+    y, x = np.mgrid[0:64, 0:96]
+    img = np.stack([np.exp(np.sin(x / 7.0) * 3), np.exp(np.cos(y / 5.0) * 2), 0.1 + 0 * x], -1).astype(np.float32)
+    img += rng.random(img.shape).astype(np.float32) * 0.01
+    half = img.astype(np.float16).astype(np.float32)
+    sizes = {}
+    for comp in COMPRESSIONS:
+        path = write_exr(tmp_path / f"{comp}.exr", img, header={"showrender:fingerprint": "x"}, compression=comp)
+        back, names = read_exr(path)
+        assert names == ["R", "G", "B"] and read_exr_header(path)["showrender:fingerprint"] == "x"
+        if comp in ("dwaa", "dwab"):             # lossy: DCT of the half values, visually lossless at level 45
+            rel = np.abs(back - half) / np.maximum(half, 1e-3)
+            assert 0 < float(np.median(rel)) < 0.01 and float(rel.max()) < 0.2
+        else:
+            assert np.array_equal(back, half)
+        sizes[comp] = path.stat().st_size
+    assert sizes["none"] > max(v for k, v in sizes.items() if k != "none")
+    assert DEFAULT_EXR_COMPRESSION in COMPRESSIONS
+
+
+def test_a_compression_by_another_name_is_one_line_naming_the_choices(tmp_path):
+    show = make_project(tmp_path / "p", CUES, extra="render: {exr_compression: dwa}\n")
+    with pytest.raises(ShowrenderError, match=r"line \d+: render.exr_compression: input should be 'zip', 'zips', "
+                                              r"'piz', 'dwaa', 'dwab' or 'none', found 'dwa'"):
+        read_show(show)
+    good = make_project(tmp_path / "q", CUES)
+    r = CliRunner().invoke(cli, ["render", str(good), "--out", str(tmp_path / "o"), "--exr-compression", "b44"])
+    assert r.exit_code == 2
+    assert "'b44' is not one of 'zip', 'zips', 'piz', 'dwaa', 'dwab', 'none'" in r.output
+    with pytest.raises(ShowrenderError, match="compression: expected one of zip, zips, piz, dwaa, dwab, none"):
+        write_exr(tmp_path / "x.exr", np.zeros((2, 2, 3), np.float32), compression="dwa")
