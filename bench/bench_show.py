@@ -218,6 +218,9 @@ def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: to
     from showrender.pipeline.display import to_display
     from showrender.pipeline.show_render import Renderer, RenderOptions
 
+    from showrender.pipeline.frame_writes import kernel_threads
+
+    torch.set_num_threads(kernel_threads())  # the render's split: the writer's core is not the kernel's
     print(f"frame writes, step by step: {count} fade frames per size, best of 3; CPU = the process's CPU time "
           f"(all threads), wall = elapsed; torch {torch.get_num_threads()} threads, load average "
           + " ".join(f"{x:.2f}" for x in os.getloadavg()))
@@ -241,7 +244,7 @@ def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: to
             png = Path(tmp) / "f.png"
             row("PNG (zlib 3, Sub)", _timed(lambda r: write_png(png, r), rgb8), png.stat().st_size)
             items = list(zip(halves, headers))
-            for threads in (2, 1):
+            for threads in (1, 2):
                 OpenEXR.set_global_thread_count(threads)
                 for comp in COMPRESSIONS:
                     exr = Path(tmp) / "f.exr"
@@ -260,11 +263,13 @@ def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: to
                     w.write(r)
                 w.close()
 
+            # 60 frames (the fade's, cycled), so the encoder's start and flush are spread as in a show
+            clip = (rgb8 * (60 // len(rgb8) + 1))[:60]
             c0, w0 = _clock()
-            movie(rgb8)
+            movie(clip)
             c1, w1 = _clock()
-            row("H.264 (CRF 18, veryfast)", ((c1 - c0) / len(rgb8) * 1000, (w1 - w0) / len(rgb8) * 1000),
-                (Path(tmp) / "m.mp4").stat().st_size / len(rgb8))
+            row("H.264 (CRF 18, veryfast)", ((c1 - c0) / len(clip) * 1000, (w1 - w0) / len(clip) * 1000),
+                (Path(tmp) / "m.mp4").stat().st_size / len(clip))
 
 
 def write_split(size: tuple[int, int], frames: int, moving: int, steps: int, device: torch.device,
@@ -332,7 +337,9 @@ def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int
             for kind, paths in kinds.items():
                 for path in paths:
                     pixels, _ = read_exr(path)
-                    images[kind].append((to_half(pixels[:, :, :3]), read_exr_header(path)))
+                    header = {k: v for k, v in read_exr_header(path).items()
+                              if k.startswith("showrender:") or k == "timeCode"}  # ours, as the render writes them
+                    images[kind].append((to_half(pixels[:, :, :3]), header))
             h, w = images["fade"][0][0].shape[:2] if images["fade"] else images["hold"][0][0].shape[:2]
             to_hd = 1280 * 720 / (w * h)
             print(f"{'compression':>11} {'hold MB':>8} {'fade MB':>8} {'CPU ms':>7} {'wall ms':>8} "
@@ -360,6 +367,51 @@ def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int
     set_threads(None)
 
 
+def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torch.device, ahead: int | None,
+                    compression: str | None, previews: str | None) -> None:
+    """The benchmark excerpt through the renderer as ``showrender render`` runs it (the
+    default split, EXR + PNG per ``render.previews`` + the H.264 movie), and the 2-hour
+    show it extrapolates to (the excerpt's time x 720). CPU is split into the caller's
+    thread (the kernel, the cache, the half conversion) and the rest (the writer thread,
+    OpenEXR's pool, x264's threads): on an idle machine the two overlap, so the wall
+    time there is at least the larger of them and at least half their sum."""
+    import os
+
+    from showrender.pipeline.show_render import Chunk, Movie, Prepared, Renderer, RenderOptions, plan_units
+
+    width, height = size
+    venue = make_venue(width, height, 24)
+    show = make_show(venue, 24, moving=moving)
+    dmx, rig = excerpt(venue, show)
+    segs = dmx.segments()
+    prep = Prepared(show, venue, rig, FPS, dmx.frame_count, segs, dmx.state_at)
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        opts = RenderOptions(out=Path(tmp), device=str(device), fog_steps=steps, progress=False, write_ahead=ahead,
+                             exr_compression=compression, previews=previews)
+        renderer = Renderer(prep, Path(tmp), opts)
+        movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
+        units = plan_units([Chunk(seg, seg.start, seg.stop) for seg in segs])
+        images = sum(1 if c.still else c.stop - c.start for u in units for c in u)
+        c0, w0, t0 = time.process_time(), time.perf_counter(), time.thread_time()
+        for unit in units:
+            renderer.render(unit, movie)
+        movie.close()
+        cpu, wall, mine = time.process_time() - c0, time.perf_counter() - w0, time.thread_time() - t0
+        split = renderer.thread_split(2 if ahead is None else ahead)
+    rest = cpu - mine
+    scale = SHOW_FRAMES / dmx.frame_count / 3600
+    print(f"with files at {width}x{height} ({moving} spots moving per fade; EXR {renderer.compression}, previews "
+          f"{renderer.previews}, H.264; written ahead {ahead if ahead is not None else 'default'}, torch/OpenEXR "
+          f"threads {split[0]}/{split[1]}): {images} images of {dmx.frame_count} frames in {wall:.1f} s wall, "
+          f"{cpu:.1f} s CPU ({mine:.1f} s kernel thread, {rest:.1f} s writing threads); load average "
+          + " ".join(f"{x:.2f}" for x in load0) + " before, " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+          + " after")
+    print(f"2-hour show ({SHOW_FRAMES} frames): {wall * scale:.2f} h wall at this load; CPU {cpu * scale:.2f} h "
+          f"(kernel thread {mine * scale:.2f} h, writing {rest * scale:.2f} h), so on the idle 2-core machine at "
+          f"least {max(mine, rest, cpu / 2) * scale:.2f} h")
+
+
 def add_write_options(ap: argparse.ArgumentParser) -> None:
     """The frame-write measurements' options (each runs alone, instead of the excerpt)."""
     ap.add_argument("--write-steps", metavar="WxH,...", help="time each step of writing a fade frame at these "
@@ -371,6 +423,11 @@ def add_write_options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--write-sizes", metavar="DIR,...", help="EXR bytes and write time per compression on the "
                     "frames of these render folders (e.g. a demo render) and stop")
     ap.add_argument("--sizes-every", type=int, default=4, help="every n-th fade frame for --write-sizes")
+    ap.add_argument("--with-files", metavar="WxH", help="only the excerpt through the renderer with its files "
+                    "and movie at this size, and the 2-hour figure, and stop")
+    ap.add_argument("--write-ahead", type=int, default=None, help="frames written ahead for --with-files (0: serial)")
+    ap.add_argument("--exr-compression", default=None, help="EXR compression for --with-files")
+    ap.add_argument("--previews", default=None, help="render.previews for --with-files (holds, all, none)")
     ap.add_argument("--split-configs", default="2:2:0,2:2:2,2:1:2,2:0:2,1:1:2,1:0:2,1:2:0",
                     help="TORCH_THREADS:EXR_THREADS:FRAMES_AHEAD,... (ahead 0: the serial loop)")
 
@@ -380,6 +437,10 @@ def run_write_options(args, device: torch.device) -> bool:
     if args.write_steps:
         sizes = [tuple(int(v) for v in s.split("x")) for s in args.write_steps.split(",")]
         write_steps(sizes, args.write_frames, args.steps, device)
+        return True
+    if args.with_files:
+        show_with_files(tuple(int(v) for v in args.with_files.split("x")), args.moving, args.steps, device,
+                        args.write_ahead, args.exr_compression, args.previews)
         return True
     if args.write_sizes:
         write_sizes([Path(p) for p in args.write_sizes.split(",")], args.sizes_every)

@@ -64,6 +64,8 @@ def _workers(text: str) -> int | None:
               help="Override the show's render.exr_compression (dwaa/dwab: lossy, smaller).")
 @click.option("--previews", type=click.Choice(list(PREVIEWS)), default=None,
               help="PNG previews of the hold stills, of every frame, or none  [default: the show's render.previews]")
+@click.option("--threads", type=click.IntRange(1, 1024), default=None,
+              help="torch threads for the kernel  [default: the cores but one, which writes the files]")
 @click.option("--compile/--no-compile", "compile_march", default=None,
               help="Fuse the fog march with torch.compile  [default: on from 500 images]")
 @click.option("--motion-samples", type=click.IntRange(1, 64), default=None,
@@ -82,7 +84,7 @@ def _workers(text: str) -> int | None:
 @click.option("--progress-every", type=click.FloatRange(min=0), default=30.0, show_default=True,
               help="Seconds between plain progress lines when stderr is not a terminal (a log, a pipe).")
 def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_scale, codec, caption, captions,
-        exr_compression, previews, compile_march, motion_samples, workers, scheduler, part, assemble, no_video, allow_outside,
+        exr_compression, previews, threads, compile_march, motion_samples, workers, scheduler, part, assemble, no_video, allow_outside,
         no_progress, progress_every):
     """Render SHOW (a show YAML): one still per hold, every transition frame.
 
@@ -103,7 +105,7 @@ def cli(show, out, resume, cue_range, start, end, scale, device, fog_steps, fog_
         end_s=None if end is None else parse_time(end, loaded.fps),
         scale=scale, fog_steps=fog_steps, fog_scale=None if fog_scale is None else float(fog_scale), video=not no_video, codec=codec, caption=caption, captions=captions,
         exr_compression=exr_compression, progress=not no_progress, progress_every=progress_every, compile=compile_march,
-        motion_samples=motion_samples, previews=previews, workers=_workers(workers), scheduler=scheduler,
+        motion_samples=motion_samples, previews=previews, threads=threads, workers=_workers(workers), scheduler=scheduler,
         part=None if part is None else parse_part(part), assemble=assemble,
     )
     render_show(loaded, opts, echo=click.echo)

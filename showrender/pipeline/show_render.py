@@ -536,10 +536,10 @@ class Renderer:
         core, as before. ``RenderOptions.threads`` sets torch's count."""
         from showrender.pipeline.frame_writes import EXR_THREADS_AHEAD, kernel_threads, usable_cores
 
-        if depth > 0:
-            return self.opts.threads or kernel_threads(), EXR_THREADS_AHEAD
         import torch
 
+        if depth > 0:  # never more than the caller's count: a Dask worker runs torch on one thread
+            return self.opts.threads or min(torch.get_num_threads(), kernel_threads()), EXR_THREADS_AHEAD
         return self.opts.threads or torch.get_num_threads(), usable_cores()
 
     def _write_frame(self, chunk: Chunk, i: int, half, fingerprint: str, movie: Movie | None) -> int:

@@ -269,5 +269,7 @@ def test_a_compression_by_another_name_is_one_line_naming_the_choices(tmp_path):
     r = CliRunner().invoke(cli, ["render", str(good), "--out", str(tmp_path / "o"), "--exr-compression", "b44"])
     assert r.exit_code == 2
     assert "'b44' is not one of 'zip', 'zips', 'piz', 'dwaa', 'dwab', 'none'" in r.output
+    r = CliRunner().invoke(cli, ["render", str(good), "--out", str(tmp_path / "o"), "--previews", "fades"])
+    assert r.exit_code == 2 and "'fades' is not one of 'holds', 'all', 'none'" in r.output
     with pytest.raises(ShowrenderError, match="compression: expected one of zip, zips, piz, dwaa, dwab, none"):
         write_exr(tmp_path / "x.exr", np.zeros((2, 2, 3), np.float32), compression="dwa")
