@@ -117,7 +117,8 @@ def test_two_workers_write_the_same_bytes_and_the_same_movie(cluster, project, r
         after = worker_loads(client)
     assert s.images_written == reference.images_written == 38
     ref = digests(reference.out)
-    assert len(ref) == 38 * 2 + 1 and digests(s.out) == ref           # every EXR and PNG, byte for byte
+    holds = len(list(reference.out.glob("holds/*.exr")))             # render.previews: holds, the default
+    assert len(ref) == 38 + holds + 1 and digests(s.out) == ref       # every EXR and PNG, byte for byte
     manifest = json.loads((s.out / "manifest.json").read_text())
     assert manifest == json.loads((reference.out / "manifest.json").read_text())   # fingerprints included
     frames, pts, fps = decoded(s.movie)
