@@ -424,6 +424,18 @@ def _parse_channel(el: Element) -> _Chan:
     return _Chan(el.get("Geometry"), offset, dmx_break, default, attribute, logicals, tuple(content))
 
 
+def _mode_channels(source, mode_name: str, el: Element) -> list[_Chan]:
+    """A DMXMode element's channels, parsed; a bad one is a FormatError naming the mode and channel."""
+    collect = el.find("DMXChannels")
+    raw = []
+    for ci, c in enumerate(collect.findall("DMXChannel") if collect is not None else []):
+        try:
+            raw.append(_parse_channel(c))
+        except ValueError as err:
+            raise FormatError(source, f"DMXMode {mode_name!r} DMXChannel {ci + 1}", str(err)) from None
+    return raw
+
+
 @dataclass
 class _Instance:
     """One DMX channel of a mode as patched: a pygdtf channel on one geometry (reference)."""
@@ -573,13 +585,7 @@ class _Reader:
 
     def mode(self, mi: int, el: Element, channels: dict[str, Channel]) -> Mode:
         name = str(el.get("Name") or f"Mode {mi + 1}")
-        collect = el.find("DMXChannels")
-        raw = []
-        for ci, c in enumerate(collect.findall("DMXChannel") if collect is not None else []):
-            try:
-                raw.append(_parse_channel(c))
-            except ValueError as err:
-                raise FormatError(self.source, f"DMXMode {name!r} DMXChannel {ci + 1}", str(err)) from None
+        raw = _mode_channels(self.source, name, el)
         for ch in raw:  # equal channels (repeated across modes) share one content id, and capabilities
             ch.content_id = self._content_ids.setdefault(ch.content, len(self._content_ids))
         slots: dict[int, ModeChannel] = {}
@@ -1214,13 +1220,7 @@ def mode_geometry(path: str | Path, mode: str | None = None) -> ModeGeometry:
             stack.append((child, _matmul4(frame, _position(child)), depth + 1))
 
     # Footprints per break: the mode's channels instantiated as the profile reader does.
-    collect = el.find("DMXChannels")
-    raw = []
-    for ci, c in enumerate(collect.findall("DMXChannel") if collect is not None else []):
-        try:
-            raw.append(_parse_channel(c))
-        except ValueError as err:
-            raise FormatError(path, f"DMXMode {names[index]!r} DMXChannel {ci + 1}", str(err)) from None
+    raw = _mode_channels(path, names[index], el)
     breaks: dict[int, int] = {}
     for inst in reader.instances(names[index], el.get("Geometry"), raw):
         breaks[inst.dmx_break] = max([breaks.get(inst.dmx_break, 0), *inst.offsets])

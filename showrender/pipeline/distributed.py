@@ -49,7 +49,7 @@ from showrender.pipeline.playback import TimelineSampler, open_timeline
 from showrender.pipeline.provenance import file_stamp, venue_stamp
 from showrender.pipeline.show_render import (
     Chunk, Movie, Prepared, Progress, Renderer, RenderOptions, UnitResult, plan_chunks, plan_units, prepare,
-    progress_where, unit_frames, unit_images,
+    progress_where, render_unit, unit_frames, unit_images,
 )
 
 TOPIC = "showrender-progress"
@@ -195,17 +195,8 @@ def _render_unit(ctx: _Context, task: UnitTask) -> UnitResult:
         if ctx.movie is not None:
             ctx.movie.ensure_segment(unit, fingerprint)
         return UnitResult(task.index, fingerprint, status, peak_rss_mb=rss(), warnings=ctx.warnings)
-    seg = ctx.movie.segment(unit, fingerprint) if ctx.movie is not None else None
-    before = renderer.light_frames
-    try:
-        written = renderer.render(unit, seg, fingerprint, report)
-        if seg is not None:
-            seg.close()
-    except BaseException:
-        if seg is not None:
-            seg.abort()
-        raise
-    return UnitResult(task.index, fingerprint, status, written, renderer.light_frames - before, renderer.cache_bytes,
+    written, light_frames = render_unit(renderer, ctx.movie, unit, fingerprint, report)
+    return UnitResult(task.index, fingerprint, status, written, light_frames, renderer.cache_bytes,
                       rss(), warnings=ctx.warnings)
 
 

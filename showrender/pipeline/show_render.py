@@ -1076,6 +1076,23 @@ def choose_workers(opts: RenderOptions, images: int) -> int:
     return cores if cores > 1 and images >= AUTO_MIN_IMAGES else 1
 
 
+def render_unit(renderer: Renderer, movie: Movie | None, unit: list[Chunk], fingerprint: str,
+                on_image: Callable[[Chunk, int], None] | None) -> tuple[int, int]:
+    """Render one unit and its movie segment (closed when the unit is complete, removed
+    when it is not); returns (EXRs written, light-frames computed)."""
+    seg = movie.segment(unit, fingerprint) if movie is not None else None
+    before = renderer.light_frames
+    try:
+        written = renderer.render(unit, seg, fingerprint, on_image)
+        if seg is not None:
+            seg.close()
+    except BaseException:
+        if seg is not None:
+            seg.abort()
+        raise
+    return written, renderer.light_frames - before
+
+
 def render_here(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]], mine: list[int],
                 opts: RenderOptions, progress: Callable[[int], Progress | None]) -> list[UnitResult]:
     """Render units ``mine`` in this process, one after another (``--workers 1``):
@@ -1093,17 +1110,8 @@ def render_here(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]
                     movie.ensure_segment(unit, f)
                 results.append(UnitResult(k, f, st))
                 continue
-            seg = movie.segment(unit, f) if movie is not None else None
-            before = renderer.light_frames
-            try:
-                written = renderer.render(unit, seg, f, None if bar is None else bar.image)
-                if seg is not None:
-                    seg.close()
-            except BaseException:
-                if seg is not None:
-                    seg.abort()
-                raise
-            results.append(UnitResult(k, f, st, written, renderer.light_frames - before, renderer.cache_bytes))
+            written, light_frames = render_unit(renderer, movie, unit, f, None if bar is None else bar.image)
+            results.append(UnitResult(k, f, st, written, light_frames, renderer.cache_bytes))
     finally:
         if bar is not None:
             bar.close()

@@ -3,8 +3,8 @@
 A closed room with a plate hung inside a fogged spot beam, rendered here by
 Mitsuba (``volpath``, max_depth 2, homogeneous ``hg`` medium, ``spot``
 emitter, open and with a texture) and by showrender from a venue baked from
-the same scene, with 8 fog steps. With the light's distance map (ray cast in
-Mitsuba over the map's texel directions) the shaft under the plate is dark in
+the same scene, with 8 fog steps. With the light's distance map (made by
+the bake itself, ``bake_venue(..., shadow_height=...)``) the shaft under the plate is dark in
 both; without it showrender lights the fog straight through the plate.
 Criterion (issue 14): tone-mapped PSNR of x / (1 + x) at least 45 dB and the
 energy within 3 %, and the same scene without maps must miss that bar.
@@ -13,7 +13,6 @@ Small images, so the Mitsuba renders take seconds.
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -25,7 +24,6 @@ import showrender  # noqa: E402
 from image_compare import compare_images  # noqa: E402
 from showrender.bake import mitsuba_bake as mb  # noqa: E402
 from showrender.bake.images import write_exr  # noqa: E402
-from showrender.kernel.shadow import NOTHING_HIT, texel_directions  # noqa: E402
 
 pytestmark = pytest.mark.mitsuba
 
@@ -68,21 +66,6 @@ def room() -> dict:
     }
 
 
-def distance_map(scene: dict, position, rows: int) -> np.ndarray:
-    """(rows, 2 rows) float32 lat-long distances from ``position`` to the first surface, by
-    Mitsuba ray casting through each texel's centre (FORMATS.md ``lights[].shadow``)."""
-    mi = mb.mitsuba()
-    loaded = mi.load_dict({"type": "scene", **scene}, optimize=False)
-    dirs = texel_directions(rows, 2 * rows).numpy().reshape(-1, 3)
-    origin = mi.ScalarPoint3f(*map(float, position))
-    out = np.full(len(dirs), NOTHING_HIT, np.float64)
-    for i, d in enumerate(dirs):
-        si = loaded.ray_intersect(mi.ScalarRay3f(origin, mi.ScalarVector3f(*d)))
-        if si.is_valid():
-            out[i] = si.t
-    return out.reshape(rows, 2 * rows).astype(np.float32)
-
-
 def gobo_image(n: int = 64) -> np.ndarray:
     """An asymmetric gobo (a bar and a dot), (n, n, 3) in [0, 1], row 0 the top."""
     t = (np.arange(n) + 0.5) / n * 2 - 1
@@ -103,11 +86,7 @@ def baked(tmp_path_factory):
                   gobos={"g": gobo}, half=False, log=None)
     mapped = root / "mapped"
     mb.bake_venue(mapped, "fog-shadow", scene, CAMERA, [mb.Fixture("L1", tuple(LIGHT), PASS_INTENSITY)],
-                  gobos={"g": gobo}, half=False, log=None)
-    write_exr(mapped / "lights" / "L1_shadow.exr", distance_map(scene, LIGHT, MAP_ROWS)[..., None], "Z", half=False)
-    doc = json.loads((mapped / "venue.json").read_text())
-    doc["lights"][0]["shadow"] = "lights/L1_shadow.exr"
-    (mapped / "venue.json").write_text(json.dumps(doc))
+                  gobos={"g": gobo}, half=False, log=None, shadow_height=MAP_ROWS)  # the bake's own map
     return {"plain": showrender.load_venue(plain), "mapped": showrender.load_venue(mapped),
             "gobo": gobo, "scene": scene}
 

@@ -79,15 +79,21 @@ def _cases(tmp: Path, show: Path) -> list[tuple[str, list[str], str]]:
     ]
 
 
-def test_each_command_on_a_bad_input(tmp_path, project):
+def _failures(cases) -> list[str]:
+    """Each case (label, args, text) whose command does not fail with one line holding text."""
     failures = []
-    for label, args, found in _cases(tmp_path, project):
+    for label, args, found in cases:
         r = CliRunner().invoke(cli, args)
         try:
             err = _one_line_error(r)
             assert found in err, err
         except AssertionError as e:
             failures.append(f"{label}: {e}")
+    return failures
+
+
+def test_each_command_on_a_bad_input(tmp_path, project):
+    failures = _failures(_cases(tmp_path, project))
     assert not failures, "\n".join(failures)
 
 
@@ -137,14 +143,7 @@ def _other_cases(tmp: Path, show: Path) -> list[tuple[str, list[str], str]]:
 
 
 def test_the_other_commands_on_a_bad_input(tmp_path, project):
-    failures = []
-    for label, args, found in _other_cases(tmp_path, project):
-        r = CliRunner().invoke(cli, args)
-        try:
-            err = _one_line_error(r)
-            assert found in err, err
-        except AssertionError as e:
-            failures.append(f"{label}: {e}")
+    failures = _failures(_other_cases(tmp_path, project))
     assert not failures, "\n".join(failures)
     assert not (tmp_path / "o.showrec").exists() and not (tmp_path / "r.showrec").exists()  # nothing half-written
     # venue check reports a venue.json it cannot read as the venue's problem (exit 1, its own
