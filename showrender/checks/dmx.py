@@ -93,7 +93,7 @@ def dmx_faults(timeline, patch: list[PatchedFixture], models: dict[str, FixtureM
 
 class DmxScan:
     """The DMX-fault pass, fed one level frame at a time in time order (:meth:`add`), then
-    :meth:`finish`\ ed into problems; ``markers``: the recording's gap markers (a streamed
+    turned into problems by :meth:`finish`; ``markers``: the recording's gap markers (a streamed
     file's are complete once its frames are). Memory is O(universes x slots)."""
 
     def __init__(self, patch: list[PatchedFixture], models: dict[str, FixtureModel], cfg: DmxConfig):
