@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import torch
 
 from showrender.kernel.beam import beam_frame
+from showrender.kernel.camera import camera_rays
 from showrender.kernel.fused_fog import fused_fog_problem
 from showrender.kernel.relight import BeamParams, FogParams, make_scene, relight, with_fog_samples
 
@@ -24,13 +23,7 @@ def _scene(width=64, height=48, steps=8, seed=0, maps=None):
     """A camera over a floor with a pillar, three fixtures, a grey and a coloured gobo."""
     cam = torch.tensor([0.0, -6.0, 3.0])
     gen = torch.Generator().manual_seed(seed)
-    forward = torch.nn.functional.normalize(torch.tensor([0.0, 6.0, -3.0]), dim=0)
-    right = torch.nn.functional.normalize(torch.linalg.cross(forward, torch.tensor([0.0, 0.0, 1.0])), dim=0)
-    up = torch.linalg.cross(right, forward)
-    tan = math.tan(math.radians(35))
-    xs = ((torch.arange(width) + 0.5) / width * 2 - 1) * tan
-    ys = (1 - (torch.arange(height) + 0.5) / height * 2) * tan * height / width
-    rays = torch.nn.functional.normalize(forward + xs[None, :, None] * right + ys[:, None, None] * up, dim=-1)
+    rays = camera_rays(cam, torch.zeros(3), torch.tensor([0.0, 0.0, 1.0]), 70.0, width, height)
     t_max = torch.where(rays[..., 2] < 0, -cam[2] / rays[..., 2], torch.full((height, width), 40.0)).clamp_max(40.0)
     t_max[:, 20:26] *= 0.5  # a pillar in front
     lights = torch.tensor([[0.0, 1.0, 5.0], [-2.0, 0.0, 4.0], [1.5, 2.0, 0.3]])  # the last one low, seen up close

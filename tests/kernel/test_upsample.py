@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from showrender.kernel.beam import beam_frame
+from showrender.kernel.camera import camera_rays
 from showrender.kernel.relight import BeamParams, FogParams, from_tiles, make_scene, relight, with_fog_samples
 from showrender.kernel.upsample import bilateral_guide, sample_pixels, subsample, upsample
 
@@ -60,14 +61,7 @@ def test_a_pixel_with_no_sample_at_its_depth_takes_the_nearest_in_depth():
 def _occluded_floor(width=64, height=48, steps=32):
     """A camera over a floor with a pillar in front: a beam shaft seen beside and behind it."""
     cam = torch.tensor([0.0, -6.0, 3.0])
-    forward = torch.nn.functional.normalize(torch.tensor([0.0, 6.0, -3.0]), dim=0)
-    right = torch.nn.functional.normalize(torch.linalg.cross(forward, torch.tensor([0.0, 0.0, 1.0])), dim=0)
-    up = torch.linalg.cross(right, forward)
-    tan = math.tan(math.radians(30))
-    xs = ((torch.arange(width) + 0.5) / width * 2 - 1) * tan
-    ys = (1 - (torch.arange(height) + 0.5) / height * 2) * tan * height / width
-    rays = forward + xs[None, :, None] * right + ys[:, None, None] * up
-    rays = rays / rays.norm(dim=-1, keepdim=True)
+    rays = camera_rays(cam, torch.zeros(3), torch.tensor([0.0, 0.0, 1.0]), 60.0, width, height)
     t_floor = -cam[2] / rays[..., 2]
     t_max = t_floor.clone()
     t_max[:, 29:36] = t_floor[:, 29:36] * 0.4  # the pillar: 7 pixels wide, nearer the camera
