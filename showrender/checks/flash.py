@@ -42,7 +42,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 
 LUMA = (0.2126, 0.7152, 0.0722)
 _XYZ = ((0.4124, 0.3576, 0.1805), (0.2126, 0.7152, 0.0722), (0.0193, 0.1192, 0.9505))  # linear sRGB -> XYZ
@@ -89,15 +88,25 @@ class _Ring:
         self.events = torch.zeros((window, pixels), dtype=torch.int16, device=device)
         self.count = torch.zeros(pixels, dtype=torch.int16, device=device)
         self.k = 0
+        self.busy = [False] * window  # which slots hold any event: a held frame costs nothing
 
     def push(self, new: torch.Tensor | None) -> None:
-        self.count -= self.events[self.k]
-        if new is None:
-            self.events[self.k].zero_()
+        if self.busy[self.k]:
+            self.count -= self.events[self.k]
+        if new is None or not bool(new.any()):
+            if self.busy[self.k]:
+                self.events[self.k].zero_()
+            self.busy[self.k] = False
         else:
             self.events[self.k] = new.to(torch.int16)
             self.count += self.events[self.k]
+            self.busy[self.k] = True
         self.k = (self.k + 1) % self.events.shape[0]
+
+    @property
+    def empty(self) -> bool:
+        """No event in the last second: every count is 0."""
+        return not any(self.busy)
 
 
 class FlashAnalyzer:
@@ -152,7 +161,7 @@ class FlashAnalyzer:
             self.general.push(g)
             self.redring.push(r)
             ge, re = float(g.float().mean()), float(r.float().mean())
-        general, red = self._verdict(self.general.count), self._verdict(self.redring.count)
+        general, red = self._verdict(self.general), self._verdict(self.redring)
         general.events, red.events = ge, re
         return general, red
 
@@ -187,7 +196,12 @@ class FlashAnalyzer:
         return event
 
     def _red_events(self, x: torch.Tensor) -> torch.Tensor:
-        uv, red = chromaticity_uv(x), red_ratio(x) >= self.red_limit
+        red = red_ratio(x) >= self.red_limit
+        if self.red_started and not bool((red | self.red).any()):
+            # No saturated red now or at the last event: no pixel can have a red
+            # transition, and nothing stored changes (most frames of most shows).
+            return torch.zeros_like(red)
+        uv = chromaticity_uv(x)
         if not self.red_started:
             self.uv, self.red, self.red_started = uv, red, True
             return torch.zeros_like(red)
@@ -196,12 +210,24 @@ class FlashAnalyzer:
         self.red = torch.where(event, red, self.red)
         return event
 
-    def _verdict(self, count: torch.Tensor) -> FlashFrame:
-        if int(count.max()) <= self.limit:
-            return FlashFrame(False, 0.0, float(count.max()) / 2.0)
-        flashing = (count > self.limit).float().reshape(1, 1, self.h, self.w)
-        kh, kw = self.box
-        area = F.avg_pool2d(flashing, (kh, kw), stride=1)
-        best = float(area.max())
-        mask = flashing[0, 0] > 0
+    def _verdict(self, ring: _Ring) -> FlashFrame:
+        if ring.empty:
+            return FlashFrame(False, 0.0, 0.0)
+        count = ring.count
+        most = int(count.max())
+        if most <= self.limit:
+            return FlashFrame(False, 0.0, most / 2.0)
+        mask = (count > self.limit).reshape(self.h, self.w)
+        best = float(box_max(mask, self.box)) / (self.box[0] * self.box[1])
         return FlashFrame(best > self.area_fraction, best, float(count[mask.reshape(-1)].max()) / 2.0, mask)
+
+
+def box_max(mask: torch.Tensor, box: tuple[int, int]) -> torch.Tensor:
+    """The most True pixels of (H, W) ``mask`` inside any (kh, kw) window wholly within it
+    (a 0-d int64 tensor), from an integral image: the same windows as a stride-1 box filter,
+    exact counts, and O(H W) whatever the window's size."""
+    kh, kw = box
+    s = torch.zeros((mask.shape[0] + 1, mask.shape[1] + 1), dtype=torch.int64, device=mask.device)
+    s[1:, 1:] = mask.to(torch.int64).cumsum(0).cumsum(1)
+    window = s[kh:, kw:] - s[:-kh, kw:] - s[kh:, :-kw] + s[:-kh, :-kw]
+    return window.max()

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
-from showrender.checks.flash import FlashAnalyzer, chromaticity_uv, relative_luminance
+from showrender.checks.flash import FlashAnalyzer, box_max, chromaticity_uv, relative_luminance
 
 
 def run(frames, fps=30, **kw):
@@ -58,3 +59,24 @@ def test_red_strobe_is_a_red_flash():
     assert any(r.failing for _, r in res)
     white = run(strobe(8, on=(0.3, 0.3, 0.3)))
     assert not any(r.failing for _, r in white)
+
+
+def test_box_max_counts_the_same_windows_as_a_box_filter():
+    gen = torch.Generator().manual_seed(7)
+    for h, w, kh, kw in ((9, 16, 3, 5), (30, 53, 30, 53), (7, 7, 1, 1), (12, 20, 4, 7)):
+        mask = torch.rand((h, w), generator=gen) < 0.4
+        pooled = F.avg_pool2d(mask.float()[None, None], (kh, kw), stride=1).max() * (kh * kw)
+        assert int(box_max(mask, (kh, kw))) == round(float(pooled))
+
+
+def test_held_and_red_free_frames_give_the_verdicts_of_fed_frames():
+    # The analyzer skips work on held frames (None) and on frames without saturated red;
+    # feeding every frame in full must give the same verdicts.
+    frames = strobe(8, on=(0.3, 0.0, 0.0), seconds=2) + strobe(5, seconds=2) + [torch.zeros(12, 16, 3)] * 40
+    full = run(frames)
+    a = FlashAnalyzer(12, 16, 30)
+    skipped = [a.step(f if i == 0 or not torch.equal(f, frames[i - 1]) else None) for i, f in enumerate(frames)]
+    for (g0, r0), (g1, r1) in zip(full, skipped):
+        assert (g0.failing, g0.area, g0.flashes, r0.failing, r0.area, r0.flashes) == \
+            (g1.failing, g1.area, g1.flashes, r1.failing, r1.area, r1.flashes)
+    assert any(r.failing for _, r in full) and any(g.failing for g, _ in full)
