@@ -1,49 +1,121 @@
-"""The fog term fused into one pass per ray: a C++/OpenMP kernel built through torch.
+"""The fog term fused into one pass per item: a C++/OpenMP kernel built through torch.
 
 ``relight``'s eager fog works on whole chunks of rays at a time: each of the
 about 30 operations of the cone interval and the march reads and writes a
 temporary of (rays x steps) floats, so the CPU moves about a kilobyte per ray
-for about 500 floating-point operations. This kernel does the same maths one
-ray at a time in registers: gather the ray (tile, pixel), put it in the beam's
-frame, cut the analytic cone interval, march the K jittered steps, scale,
-write three floats. Open beams skip the gobo; samples outside the beam skip
-the exponential; inside the fully lit core of a soft beam the angle (acos) is
-not needed, as the profile is 1 there.
+for about 500 floating-point operations. This kernel does the same maths per
+(look, light, tile) item in registers and small per-thread arrays: the cone
+interval of the tile's rays side by side in the vector lanes, the rays that
+cross the beam gathered into one array per quantity, then the K jittered
+steps one after the other with those rays side by side in the lanes (the
+gobo's bilinear and the distance map's 2x2 lookups as gathers), scaled and
+added straight into the image. Open beams skip the gobo, lights without a
+map the lookup (four template variants).
+
+The transcendental functions (acos, atan2, exp) are branch-free polynomials
+written here (Cephes' single-precision ones, errors of a few 1e-7), so that
+every loop vectorises: a call of glibc's scalar ``atan2f`` kept the whole
+shadowed march scalar. Float16 maps are read as stored, each texel widened
+as it is fetched (the torch code compares in float32 too).
 
 It is built once per machine with ``torch.utils.cpp_extension.load_inline``
 (g++ with OpenMP; cached by torch under ``TORCH_EXTENSIONS_DIR``). Where it
 cannot be built (no compiler), :func:`fused_fog_problem` says why in one line
 and the caller marches with the torch code. The maths is the torch code's
-(``fog.cone_interval`` and ``fog.march_fog``, the reference the tests hold
-this kernel to); comments below name the line of the torch code each part
-follows.
+(``fog.cone_interval``, ``fog.march_fog`` and ``shadow.shadow_lookup``, the
+reference the tests hold this kernel to); comments below name the function
+of the torch code each part follows.
 """
 
 from __future__ import annotations
 
 import os
+import platform
 
 import torch
 
-try:  # the fog's shadow bias, once kernel/shadow.py has it
-    from showrender.kernel.shadow import FOG_BIAS_M, FOG_BIAS_REL
-except ImportError:  # pragma: no cover
-    FOG_BIAS_M, FOG_BIAS_REL = 0.02, 0.01
+from showrender.kernel.shadow import FOG_BIAS_M, FOG_BIAS_REL
 
 # Plain C++ (no torch headers): the maths, on raw float32 arrays.
 _KERNEL = r"""
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <algorithm>
+#include <vector>
 
 namespace {
 
 constexpr float kBig = 1e30f;
 constexpr float kMinDistance = 0.01f;   // fog.MIN_DISTANCE
 constexpr float kPi = 3.14159265358979323846f;
-constexpr int64_t kMaxTile = 1024;      // pixels per tile the kernel holds (relight's TILE^2 = 256)
+constexpr int kMaxTile = 1024;          // pixels per tile the kernel holds (relight's TILE^2 = 256)
 
 inline float clampf(float x, float lo, float hi) { return std::min(std::max(x, lo), hi); }
+
+inline float from_bits(uint32_t u) { float f; std::memcpy(&f, &u, 4); return f; }
+
+// ---- Branch-free float32 maths, so that the march's loops vectorise with no library call ----
+// (glibc's vector acosf/expf cover only some of them, and a scalar atan2f call keeps a whole
+// loop scalar). The polynomials are Cephes' single-precision ones: errors of a few 1e-7.
+
+// acos on [-1, 1]: pi/2 - asin(x) near 0, 2 asin(sqrt((1 - |x|) / 2)) near +-1 (exact 1 - |x|
+// there, so small angles off the beam axis keep their precision).
+inline float acos_poly(float x) {
+    const float a = std::fabs(x);
+    const bool big = a > 0.5f;
+    const float z = big ? 0.5f * (1.0f - a) : a * a;
+    const float s = big ? std::sqrt(z) : a;
+    const float asin_s = ((((4.2163199048e-2f * z + 2.4181311049e-2f) * z + 4.5470025998e-2f) * z
+                           + 7.4953002686e-2f) * z + 1.6666752422e-1f) * z * s + s;
+    const float r = big ? 2.0f * asin_s : 0.5f * kPi - asin_s;
+    return x < 0 ? kPi - r : r;
+}
+
+// atan2(y, x) in [-pi, pi]: the atan of min / max in [0, 1], reduced once more above tan(pi / 8).
+inline float atan2_poly(float y, float x) {
+    const float ax = std::fabs(x), ay = std::fabs(y);
+    const float t = std::min(ax, ay) / std::max(std::max(ax, ay), 1e-30f);
+    const bool mid = t > 0.4142135623730950f;
+    const float u = mid ? (t - 1.0f) / (t + 1.0f) : t;
+    const float z = u * u;
+    float a = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z
+               - 3.33329491539e-1f) * z * u + u;
+    a = mid ? a + 0.25f * kPi : a;
+    a = ay > ax ? 0.5f * kPi - a : a;
+    a = x < 0 ? kPi - a : a;
+    return y < 0 ? -a : a;
+}
+
+// exp(x) for x <= 0 (the fog's transmittance): 2^n e^f with |f| <= ln(2) / 2; below -87 (where
+// float32 underflows) it returns about 1e-38 instead of a denormal.
+inline float exp_neg(float x) {
+    x = std::max(x, -87.0f);
+    const float n = std::floor(x * 1.44269504088896341f + 0.5f);
+    const float f = x - n * 0.693359375f + n * 2.12194440e-4f;  // ln 2 in two parts
+    const float p = (((((1.9875691500e-4f * f + 1.3981999507e-3f) * f + 8.3334519073e-3f) * f
+                       + 4.1665795894e-2f) * f + 1.6666665459e-1f) * f + 5.0000001201e-1f) * f * f + f + 1.0f;
+    return p * from_bits(static_cast<uint32_t>(static_cast<int32_t>(n) + 127) << 23);
+}
+
+// IEEE half (the maps' storage) to float, exactly: zero, subnormals, inf ("nothing hit") and NaN.
+inline float half_to_float(uint32_t h) {
+    const uint32_t bits = (h & 0x7fffu) << 13;
+    const uint32_t exp = bits & 0x0f800000u;
+    float mag = from_bits(bits + (112u << 23));                               // normal: rebias
+    mag = exp == 0x0f800000u ? from_bits(bits | 0x7f800000u) : mag;            // inf, NaN
+    mag = exp == 0 ? from_bits(bits + (113u << 23)) - 6.103515625e-05f : mag;  // zero, subnormal
+    return (h & 0x8000u) ? -mag : mag;
+}
+
+// A map's texel i, float32 or half. A half is read through the aligned 32-bit word that holds
+// it: the vectoriser gathers 32-bit words, not 16-bit ones (the maps come in even sizes, 2 H^2,
+// and start at even offsets, so the word never leaves the buffer).
+inline float texel(const float* t, int i) { return t[i]; }
+inline float texel(const uint16_t* t, int i) {
+    const uint32_t word = reinterpret_cast<const uint32_t*>(t)[i >> 1];
+    return half_to_float(word >> ((i & 1) * 16));
+}
 
 // fog.cone_interval for one ray (branch-free, so a tile's rays share the vector lanes).
 inline void cone_interval(float cos_half, float z0, float zd, float c0, float b, float t_max,
@@ -73,106 +145,145 @@ inline void cone_interval(float cos_half, float z0, float zd, float c0, float b,
     if (cos_half <= 0) { ta = 0.0f; tb = t_max; }
 }
 
-// What a ray's march needs: the beam, the fog, the gobo and the distance map of its item.
+// What an item's march needs: its beam, fog, gobo and distance map.
+template <typename Texel>
 struct Item {
     float fx, fy, fz;        // camera minus fixture, beam frame (right, up, forward)
     float ox, oy, oz;        // the same, world axes (the distance map's)
     float h, ramp, tan_h;    // half-angle, 1 / soft width (1e9: hard), tan(h)
     float hg_a, hg_b, hg_num, sigma_t;
-    const float* gobo;       // (Sg, Sg, C) or null for open
+    const float* gobo;       // (Sg, Sg, C)
     int gsize, channels;
-    const float* texels;     // the light's distance map (rows, 2 rows), or null
+    const Texel* texels;     // the light's distance map (rows, 2 rows), or null
     int rows;
 };
 
-// fog.march_fog for one ray: K jittered steps in [ta, tb], the steps side by side in the
-// vector lanes (libmvec's acosf/expf/atan2f); returns the sum times the step, per channel.
-template <bool GOBO, bool SHADOW>
-inline void march_ray(const Item& it, float ta, float tb, const float* __restrict jk, int steps,
-                      float dx, float dy, float dz, float vx, float vy, float vz, float b, float* acc) {
-    const float dt = (tb - ta) / static_cast<float>(steps);
-    const float px = it.fx - b * dx, py = it.fy - b * dy, pz = it.fz - b * dz;
-    const float perp2 = px * px + py * py + pz * pz;  // |w|^2 = (closest approach)^2 + (t + b)^2
-    const int gs = it.gsize, stride = it.channels;
+// The rays of one item that cross the beam, one array per quantity (the vector lanes take
+// consecutive rays): interval start and step, b = (camera - fixture) . d, |w|^2 - (t + b)^2,
+// the direction on the beam frame's and on world axes, and each step's jitter.
+struct Rays {
+    float ta[kMaxTile], dt[kMaxTile], b[kMaxTile], perp2[kMaxTile];
+    float dx[kMaxTile], dy[kMaxTile], dz[kMaxTile], vx[kMaxTile], vy[kMaxTile], vz[kMaxTile];
+    float a0[kMaxTile], a1[kMaxTile], a2[kMaxTile];  // the sums, per channel
+    int pixel[kMaxTile];
+    std::vector<float> jitter;  // (steps, kMaxTile)
+};
+
+// fog.march_fog (and shadow.shadow_lookup) for the item's `count` rays: the steps one after
+// the other, the rays side by side in the vector lanes; the sums times the step into rays.a*.
+template <bool GOBO, bool SHADOW, typename Texel>
+void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
+    const float fx = it.fx, fy = it.fy, fz = it.fz, ox = it.ox, oy = it.oy, oz = it.oz;
+    const float h = it.h, ramp = it.ramp, tan_h = it.tan_h, sigma_t = it.sigma_t;
+    const float hg_a = it.hg_a, hg_b = it.hg_b, hg_num = it.hg_num;
+    const float* __restrict gobo = it.gobo;
+    const Texel* __restrict texels = it.texels;
+    const int gs = it.gsize, stride = it.channels, rows = it.rows, width = 2 * it.rows;
     const int m = stride > 1 ? 1 : 0, e = stride > 1 ? 2 : 0;  // grey gobos: channel 0 three times
-    const float rows = static_cast<float>(it.rows), map_scale = rows / kPi;
-    const int width = 2 * it.rows;
-    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f;
-    #pragma omp simd reduction(+:a0, a1, a2)
+    const float frows = static_cast<float>(rows), map_scale = frows / kPi;
+    const float* __restrict ta_ = rays.ta; const float* __restrict dt_ = rays.dt;
+    const float* __restrict b_ = rays.b; const float* __restrict perp2_ = rays.perp2;
+    const float* __restrict dx_ = rays.dx; const float* __restrict dy_ = rays.dy;
+    const float* __restrict dz_ = rays.dz; const float* __restrict vx_ = rays.vx;
+    const float* __restrict vy_ = rays.vy; const float* __restrict vz_ = rays.vz;
+    float* __restrict o0 = rays.a0; float* __restrict o1 = rays.a1; float* __restrict o2 = rays.a2;
+    for (int i = 0; i < count; ++i) { o0[i] = 0.0f; o1[i] = 0.0f; o2[i] = 0.0f; }
     for (int k = 0; k < steps; ++k) {
-        const float s = ta + (static_cast<float>(k) + jk[k]) * dt;
-        const float z = it.fz + s * dz;
-        const float r2 = std::max(perp2 + (s + b) * (s + b), kMinDistance * kMinDistance);
-        const float r = std::sqrt(r2);
-        const float mask = clampf((it.h - std::acos(clampf(z / r, -1.0f, 1.0f))) * it.ramp, 0.0f, 1.0f);
-        const float cos_phase = clampf(-(b + s) / r, -1.0f, 1.0f);
-        const float denom = it.hg_a - it.hg_b * cos_phase;  // 1 + g^2 - 2 g cos
-        float w = mask * it.hg_num * std::exp(-it.sigma_t * (r + s)) / (r2 * denom * std::sqrt(denom));
-        if (SHADOW) {  // shadow.shadow_lookup: 2x2 percentage-closer filtering
-            const float wx = it.ox + s * vx, wy = it.oy + s * vy, wz = it.oz + s * vz;
-            const float x = std::atan2(wy, wx) * map_scale + (rows - 0.5f);
-            const float y = std::acos(clampf(wz / r, -1.0f, 1.0f)) * map_scale - 0.5f;
-            const float x0 = std::floor(x), y0 = std::floor(y);
-            const float ex = x - x0, ey = y - y0;
-            int c0 = static_cast<int>(x0) % width;
-            c0 = c0 < 0 ? c0 + width : c0;
-            const int c1 = c0 + 1 == width ? 0 : c0 + 1;
-            const int r0 = std::min(std::max(static_cast<int>(y0), 0), it.rows - 1);
-            const int r1 = std::min(std::max(static_cast<int>(y0) + 1, 0), it.rows - 1);
-            const float limit = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
-            const float s00 = it.texels[r0 * width + c0] >= limit ? 1.0f : 0.0f;
-            const float s01 = it.texels[r0 * width + c1] >= limit ? 1.0f : 0.0f;
-            const float s10 = it.texels[r1 * width + c0] >= limit ? 1.0f : 0.0f;
-            const float s11 = it.texels[r1 * width + c1] >= limit ? 1.0f : 0.0f;
-            const float top = s00 + (s01 - s00) * ex, bottom = s10 + (s11 - s10) * ex;
-            w *= top + (bottom - top) * ey;
-        }
-        if (GOBO) {  // beam.gobo_uv and beam.sample_gobo (bilinear, edges clamped)
-            const float zt = std::max(z, 1e-12f) * it.tan_h;
-            const float u = clampf(0.5f + 0.5f * (it.fx + s * dx) / zt, 0.0f, 1.0f);
-            const float v = clampf(0.5f - 0.5f * (it.fy + s * dy) / zt, 0.0f, 1.0f);
-            const float gx = u * gs - 0.5f, gy = v * gs - 0.5f;
-            const float x0f = std::floor(gx), y0f = std::floor(gy);
-            const float wx = gx - x0f, wy = gy - y0f;
-            const int x0 = std::min(std::max(static_cast<int>(x0f), 0), gs - 1);
-            const int y0 = std::min(std::max(static_cast<int>(y0f), 0), gs - 1);
-            const int x1 = std::min(x0 + 1, gs - 1), y1 = std::min(y0 + 1, gs - 1);
-            const int i00 = (y0 * gs + x0) * stride, i01 = (y0 * gs + x1) * stride;
-            const int i10 = (y1 * gs + x0) * stride, i11 = (y1 * gs + x1) * stride;
-            const float w00 = w * (1 - wx) * (1 - wy), w01 = w * wx * (1 - wy);
-            const float w10 = w * (1 - wx) * wy, w11 = w * wx * wy;
-            const float* g = it.gobo;
-            a0 += w00 * g[i00] + w01 * g[i01] + w10 * g[i10] + w11 * g[i11];
-            a1 += w00 * g[i00 + m] + w01 * g[i01 + m] + w10 * g[i10 + m] + w11 * g[i11 + m];
-            a2 += w00 * g[i00 + e] + w01 * g[i01 + e] + w10 * g[i10 + e] + w11 * g[i11 + e];
-        } else {
-            a0 += w;
+        const float* __restrict jk = rays.jitter.data() + k * kMaxTile;
+        #pragma omp simd
+        for (int i = 0; i < count; ++i) {
+            const float b = b_[i];
+            const float s = ta_[i] + (static_cast<float>(k) + jk[i]) * dt_[i];
+            const float z = fz + s * dz_[i];
+            // |w|^2 as (closest approach)^2 + (t + b)^2, as march_fog
+            const float r2 = std::max(perp2_[i] + (s + b) * (s + b), kMinDistance * kMinDistance);
+            const float r = std::sqrt(r2);
+            const float inv_r = 1.0f / r;
+            const float mask = clampf((h - acos_poly(clampf(z * inv_r, -1.0f, 1.0f))) * ramp, 0.0f, 1.0f);
+            const float cos_phase = clampf(-(b + s) * inv_r, -1.0f, 1.0f);
+            const float denom = hg_a - hg_b * cos_phase;  // 1 + g^2 - 2 g cos
+            float w = mask * hg_num * exp_neg(-sigma_t * (r + s)) / (r2 * denom * std::sqrt(denom));
+            if (SHADOW) {  // shadow.shadow_lookup: 2x2 percentage-closer filtering
+                const float wx = ox + s * vx_[i], wy = oy + s * vy_[i], wz = oz + s * vz_[i];
+                const float x = atan2_poly(wy, wx) * map_scale + (frows - 0.5f);
+                const float y = acos_poly(clampf(wz * inv_r, -1.0f, 1.0f)) * map_scale - 0.5f;
+                const float x0 = std::floor(x), y0 = std::floor(y);
+                const float ex = x - x0, ey = y - y0;
+                int c0 = static_cast<int>(x0);  // in [-1, W]: longitude wraps
+                c0 = c0 < 0 ? c0 + width : (c0 >= width ? c0 - width : c0);
+                const int c1 = c0 + 1 == width ? 0 : c0 + 1;
+                const int r0 = std::min(std::max(static_cast<int>(y0), 0), rows - 1);
+                const int r1 = std::min(std::max(static_cast<int>(y0) + 1, 0), rows - 1);
+                const float limit = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
+                const float s00 = texel(texels, r0 * width + c0) >= limit ? 1.0f : 0.0f;
+                const float s01 = texel(texels, r0 * width + c1) >= limit ? 1.0f : 0.0f;
+                const float s10 = texel(texels, r1 * width + c0) >= limit ? 1.0f : 0.0f;
+                const float s11 = texel(texels, r1 * width + c1) >= limit ? 1.0f : 0.0f;
+                const float top = s00 + (s01 - s00) * ex, bottom = s10 + (s11 - s10) * ex;
+                w *= top + (bottom - top) * ey;
+            }
+            if (GOBO) {  // beam.gobo_uv and beam.sample_gobo (bilinear, edges clamped)
+                const float zt = std::max(z, 1e-12f) * tan_h;
+                const float u = clampf(0.5f + 0.5f * (fx + s * dx_[i]) / zt, 0.0f, 1.0f);
+                const float v = clampf(0.5f - 0.5f * (fy + s * dy_[i]) / zt, 0.0f, 1.0f);
+                const float gx = u * gs - 0.5f, gy = v * gs - 0.5f;
+                const float x0f = std::floor(gx), y0f = std::floor(gy);
+                const float wx = gx - x0f, wy = gy - y0f;
+                const int x0 = std::min(std::max(static_cast<int>(x0f), 0), gs - 1);
+                const int y0 = std::min(std::max(static_cast<int>(y0f), 0), gs - 1);
+                const int x1 = std::min(x0 + 1, gs - 1), y1 = std::min(y0 + 1, gs - 1);
+                const int i00 = (y0 * gs + x0) * stride, i01 = (y0 * gs + x1) * stride;
+                const int i10 = (y1 * gs + x0) * stride, i11 = (y1 * gs + x1) * stride;
+                const float w00 = w * (1 - wx) * (1 - wy), w01 = w * wx * (1 - wy);
+                const float w10 = w * (1 - wx) * wy, w11 = w * wx * wy;
+                o0[i] += w00 * gobo[i00] + w01 * gobo[i01] + w10 * gobo[i10] + w11 * gobo[i11];
+                o1[i] += w00 * gobo[i00 + m] + w01 * gobo[i01 + m] + w10 * gobo[i10 + m] + w11 * gobo[i11 + m];
+                o2[i] += w00 * gobo[i00 + e] + w01 * gobo[i01 + e] + w10 * gobo[i10 + e] + w11 * gobo[i11 + e];
+            } else {
+                o0[i] += w;
+            }
         }
     }
-    acc[0] = a0 * dt;
-    acc[1] = (GOBO ? a1 : a0) * dt;
-    acc[2] = (GOBO ? a2 : a0) * dt;
+    for (int i = 0; i < count; ++i) {  // the sums times the step (march_fog's length / steps)
+        o0[i] *= dt_[i];
+        o1[i] = GOBO ? o1[i] * dt_[i] : o0[i];
+        o2[i] = GOBO ? o2[i] * dt_[i] : o0[i];
+    }
 }
 
 }  // namespace
 
-// Fog of items (look, light, tile) into o (A, S, 3), already times rgb, candela and sigma_s.
+// Fog of items (look, light, tile), sorted by (look, tile), added into o (N * Nt, S, 3) at
+// (look * tiles + tile): times rgb, candela and sigma_s. The items of one (look, tile) go to
+// one thread, one after the other, so no two threads write a pixel and the sum's order is fixed.
+template <typename Texel>
 void fog_items_raw(
     int64_t items, int64_t size, int64_t kmax, int64_t gsize, int64_t channels, int64_t lights, int64_t steps,
-    const int64_t* __restrict lk, const int64_t* __restrict li, const int64_t* __restrict ti,
+    int64_t tiles, const int64_t* __restrict lk, const int64_t* __restrict li, const int64_t* __restrict ti,
     const float* __restrict vd, const float* __restrict tm, const float* __restrict jt,
     const float* __restrict cam, const float* __restrict lp, const float* __restrict pi,
     const float* __restrict fr, const float* __restrict hf, const float* __restrict ch, const float* __restrict th,
     const float* __restrict isw, const float* __restrict col, const int64_t* __restrict gb,
     const float* __restrict gi, const float* __restrict st, const float* __restrict ss, const float* __restrict an,
-    const float* __restrict texels, const int64_t* __restrict map_offset, const int64_t* __restrict map_rows,
+    const Texel* __restrict texels, const int64_t* __restrict map_offset, const int64_t* __restrict map_rows,
     float* __restrict o, int threads) {
+    std::vector<int64_t> group{0};  // where each run of items of one (look, tile) starts
+    for (int64_t a = 1; a < items; ++a)
+        if (lk[a] != lk[a - 1] || ti[a] != ti[a - 1]) group.push_back(a);
+    group.push_back(items);
+    const int64_t groups = static_cast<int64_t>(group.size()) - 1;
     // torch's thread count, passed in: the extension's OpenMP pool is not torch's own.
-    #pragma omp parallel for schedule(dynamic, 4) num_threads(threads)
-    for (int64_t a = 0; a < items; ++a) {
+    #pragma omp parallel num_threads(threads)
+    {
+    Rays rays;
+    rays.jitter.assign(static_cast<size_t>(steps) * kMaxTile, 0.0f);
+    float ta_all[kMaxTile], tb_all[kMaxTile];
+    #pragma omp for schedule(dynamic, 4)
+    for (int64_t g = 0; g < groups; ++g) {
+      for (int64_t a = group[g]; a < group[g + 1]; ++a) {
         const int64_t n = lk[a], l = li[a], t = ti[a], nl = n * lights + l;
         const float* R = fr + nl * 9;  // rows right, up, forward
-        Item it;
+        Item<Texel> it;
         it.ox = cam[0] - lp[3 * l]; it.oy = cam[1] - lp[3 * l + 1]; it.oz = cam[2] - lp[3 * l + 2];
         const float ox = it.ox, oy = it.oy, oz = it.oz;
         const float c0 = ox * ox + oy * oy + oz * oz;
@@ -181,8 +292,8 @@ void fog_items_raw(
         it.fz = R[6] * ox + R[7] * oy + R[8] * oz;
         it.h = hf[nl]; it.tan_h = th[nl];
         it.ramp = isw[nl] > 0 ? isw[nl] : 1e9f;  // a hard edge as a very steep ramp, as march_fog
-        const float g = an[n];
-        it.hg_a = 1.0f + g * g; it.hg_b = 2.0f * g; it.hg_num = (1.0f - g * g) / (4.0f * kPi);
+        const float g_hg = an[n];
+        it.hg_a = 1.0f + g_hg * g_hg; it.hg_b = 2.0f * g_hg; it.hg_num = (1.0f - g_hg * g_hg) / (4.0f * kPi);
         it.sigma_t = st[n];
         const int64_t gob = gb[nl];
         it.gobo = gi + gob * gsize * gsize * channels;
@@ -190,81 +301,120 @@ void fog_items_raw(
         it.rows = texels != nullptr ? static_cast<int>(map_rows[l]) : 0;
         it.texels = it.rows > 0 ? texels + map_offset[l] : nullptr;
         const float cos_h = ch[nl];
-        const float scale_l = pi[l] * ss[n];
-        const float sr = col[3 * nl] * scale_l, sg = col[3 * nl + 1] * scale_l, sb = col[3 * nl + 2] * scale_l;
-        // Pass 1: the cone interval of every ray of the tile, side by side in the vector
-        // lanes (a tile whose rays all miss the cone costs only this).
-        float ta_all[kMaxTile], tb_all[kMaxTile];
+        // Pass 1: the cone interval of every ray of the tile, side by side in the vector lanes.
         const int64_t first = t * size;
+        const float* __restrict v0 = vd + 3 * first;
+        const float* __restrict tm0 = tm + first;
         #pragma omp simd
         for (int64_t p = 0; p < size; ++p) {
-            const int64_t px = first + p;
-            const float vx = vd[3 * px], vy = vd[3 * px + 1], vz = vd[3 * px + 2];
+            const float vx = v0[3 * p], vy = v0[3 * p + 1], vz = v0[3 * p + 2];
             const float b = vx * ox + vy * oy + vz * oz;
             const float dz = R[6] * vx + R[7] * vy + R[8] * vz;
             float ta, tb;
-            cone_interval(cos_h, it.fz, dz, c0, b, tm[px], ta, tb);
+            cone_interval(cos_h, it.fz, dz, c0, b, tm0[p], ta, tb);
             ta_all[p] = ta;
             tb_all[p] = tb;
         }
-        // Pass 2: the march, on the rays that cross the beam (relight's tb > ta).
+        // Gather the rays that cross the beam (relight's tb > ta) into the lanes' arrays.
+        int count = 0;
         for (int64_t p = 0; p < size; ++p) {
             const float ta = ta_all[p], tb = tb_all[p];
             if (!(tb > ta)) continue;
-            const int64_t px = first + p;
-            const float vx = vd[3 * px], vy = vd[3 * px + 1], vz = vd[3 * px + 2];
+            const float vx = v0[3 * p], vy = v0[3 * p + 1], vz = v0[3 * p + 2];
             const float b = vx * ox + vy * oy + vz * oz;
             const float dx = R[0] * vx + R[1] * vy + R[2] * vz;
             const float dy = R[3] * vx + R[4] * vy + R[5] * vz;
             const float dz = R[6] * vx + R[7] * vy + R[8] * vz;
-            const float* jk = jt + px * kmax;
-            const int k = static_cast<int>(steps);
-            float acc[3];
-            if (gob == 0 && it.rows == 0) march_ray<false, false>(it, ta, tb, jk, k, dx, dy, dz, vx, vy, vz, b, acc);
-            else if (gob == 0) march_ray<false, true>(it, ta, tb, jk, k, dx, dy, dz, vx, vy, vz, b, acc);
-            else if (it.rows == 0) march_ray<true, false>(it, ta, tb, jk, k, dx, dy, dz, vx, vy, vz, b, acc);
-            else march_ray<true, true>(it, ta, tb, jk, k, dx, dy, dz, vx, vy, vz, b, acc);
-            float* dst = o + (a * size + p) * 3;
-            dst[0] = acc[0] * sr;
-            dst[1] = acc[1] * sg;
-            dst[2] = acc[2] * sb;
+            const float px = it.fx - b * dx, py = it.fy - b * dy, pz = it.fz - b * dz;
+            rays.ta[count] = ta; rays.dt[count] = (tb - ta) / static_cast<float>(steps);
+            rays.b[count] = b; rays.perp2[count] = px * px + py * py + pz * pz;
+            rays.dx[count] = dx; rays.dy[count] = dy; rays.dz[count] = dz;
+            rays.vx[count] = vx; rays.vy[count] = vy; rays.vz[count] = vz;
+            const float* jk = jt + (first + p) * kmax;
+            for (int64_t k = 0; k < steps; ++k) rays.jitter[k * kMaxTile + count] = jk[k];
+            rays.pixel[count++] = static_cast<int>(p);
         }
+        if (count == 0) continue;
+        // Pass 2: the march. Open beams skip the gobo, lights without a map the lookup.
+        const int k = static_cast<int>(steps);
+        if (gob == 0 && it.rows == 0) march_rays<false, false>(it, rays, count, k);
+        else if (gob == 0) march_rays<false, true>(it, rays, count, k);
+        else if (it.rows == 0) march_rays<true, false>(it, rays, count, k);
+        else march_rays<true, true>(it, rays, count, k);
+        const float scale_l = pi[l] * ss[n];
+        const float sr = col[3 * nl] * scale_l, sg = col[3 * nl + 1] * scale_l, sb = col[3 * nl + 2] * scale_l;
+        float* dst = o + (n * tiles + t) * size * 3;
+        for (int i = 0; i < count; ++i) {
+            float* d = dst + 3 * rays.pixel[i];
+            d[0] += rays.a0[i] * sr;
+            d[1] += rays.a1[i] * sg;
+            d[2] += rays.a2[i] * sb;
+        }
+      }
+    }
     }
 }
+
+#define SHOWRENDER_FOG_TYPES(T) \
+    int64_t, int64_t, int64_t, int64_t, int64_t, int64_t, int64_t, int64_t, const int64_t*, const int64_t*, \
+    const int64_t*, const float*, const float*, const float*, const float*, const float*, const float*, \
+    const float*, const float*, const float*, const float*, const float*, const float*, const int64_t*, \
+    const float*, const float*, const float*, const float*, const T*, const int64_t*, const int64_t*, float*, int
+template void fog_items_raw<float>(SHOWRENDER_FOG_TYPES(float));
+template void fog_items_raw<uint16_t>(SHOWRENDER_FOG_TYPES(uint16_t));
 """
 
 _BINDING = r"""
 #include <torch/extension.h>
 
+template <typename Texel>
 void fog_items_raw(
     int64_t items, int64_t size, int64_t kmax, int64_t gsize, int64_t channels, int64_t lights, int64_t steps,
-    const int64_t* lk, const int64_t* li, const int64_t* ti, const float* vd, const float* tm, const float* jt,
-    const float* cam, const float* lp, const float* pi, const float* fr, const float* hf, const float* ch,
-    const float* th, const float* isw, const float* col, const int64_t* gb, const float* gi, const float* st,
-    const float* ss, const float* an, const float* texels, const int64_t* map_offset, const int64_t* map_rows,
-    float* o, int threads);
+    int64_t tiles, const int64_t* lk, const int64_t* li, const int64_t* ti, const float* vd, const float* tm,
+    const float* jt, const float* cam, const float* lp, const float* pi, const float* fr, const float* hf,
+    const float* ch, const float* th, const float* isw, const float* col, const int64_t* gb, const float* gi,
+    const float* st, const float* ss, const float* an, const Texel* texels, const int64_t* map_offset,
+    const int64_t* map_rows, float* o, int threads);
 
-// (A, S, 3) fog of items; every tensor contiguous, float32 or int64 (see fused_fog_items).
-torch::Tensor fog_items(
+// Adds the fog of items (sorted by (look, tile)) into out (N * Nt, S, 3); every tensor
+// contiguous, float32 or int64, the maps float32 or float16 (see fused_fog_add).
+void fog_items(
     torch::Tensor look, torch::Tensor light, torch::Tensor tile, torch::Tensor view_dirs, torch::Tensor t_max,
     torch::Tensor jitter, torch::Tensor camera_pos, torch::Tensor light_pos, torch::Tensor pass_intensity,
     torch::Tensor frame, torch::Tensor half, torch::Tensor cos_half, torch::Tensor tan_half,
     torch::Tensor inv_soft_width, torch::Tensor rgb, torch::Tensor gobo, torch::Tensor gobos,
     torch::Tensor sigma_t, torch::Tensor sigma_s, torch::Tensor anisotropy, torch::Tensor texels,
-    torch::Tensor map_offset, torch::Tensor map_rows, int64_t lights, int64_t steps, int64_t threads) {
+    torch::Tensor map_offset, torch::Tensor map_rows, torch::Tensor out, int64_t lights, int64_t steps,
+    int64_t threads) {
     TORCH_CHECK(view_dirs.size(1) <= 1024, "tiles of at most 1024 pixels");
-    auto out = torch::zeros({look.size(0), view_dirs.size(1), 3}, view_dirs.options());
-    fog_items_raw(look.size(0), view_dirs.size(1), jitter.size(2), gobos.size(1), gobos.size(3), lights, steps,
-                  look.data_ptr<int64_t>(), light.data_ptr<int64_t>(), tile.data_ptr<int64_t>(),
-                  view_dirs.data_ptr<float>(), t_max.data_ptr<float>(), jitter.data_ptr<float>(),
-                  camera_pos.data_ptr<float>(), light_pos.data_ptr<float>(), pass_intensity.data_ptr<float>(),
-                  frame.data_ptr<float>(), half.data_ptr<float>(), cos_half.data_ptr<float>(),
-                  tan_half.data_ptr<float>(), inv_soft_width.data_ptr<float>(), rgb.data_ptr<float>(),
-                  gobo.data_ptr<int64_t>(), gobos.data_ptr<float>(), sigma_t.data_ptr<float>(),
-                  sigma_s.data_ptr<float>(), anisotropy.data_ptr<float>(),
-                  texels.numel() ? texels.data_ptr<float>() : nullptr, map_offset.data_ptr<int64_t>(),
-                  map_rows.data_ptr<int64_t>(), out.data_ptr<float>(), static_cast<int>(threads));
-    return out;
+    TORCH_CHECK(out.is_contiguous() && out.scalar_type() == torch::kFloat && out.size(1) == view_dirs.size(1),
+                "out must be a contiguous float32 (N * Nt, S, 3)");
+    const int64_t tiles = view_dirs.size(0);
+    TORCH_CHECK(out.size(0) % tiles == 0, "out's first axis must be looks x tiles");
+    const bool half_maps = texels.numel() > 0 && texels.scalar_type() == torch::kHalf;
+    if (texels.numel() > 0) {
+        TORCH_CHECK(half_maps || texels.scalar_type() == torch::kFloat, "maps must be float16 or float32");
+        TORCH_CHECK(!half_maps || reinterpret_cast<uintptr_t>(texels.data_ptr()) % 4 == 0,
+                    "float16 maps must start on a 4-byte boundary");
+        const int64_t max_rows = map_rows.max().item<int64_t>();
+        TORCH_CHECK(2 * max_rows * max_rows < (int64_t(1) << 31), "a distance map of 2^31 texels or more");
+    }
+    const int64_t items = look.size(0), size = view_dirs.size(1), kmax = jitter.size(2);
+    const int64_t gsize = gobos.size(1), channels = gobos.size(3);
+#define SHOWRENDER_FOG_ARGS(TEXELS) \
+    items, size, kmax, gsize, channels, lights, steps, tiles, look.data_ptr<int64_t>(), \
+    light.data_ptr<int64_t>(), tile.data_ptr<int64_t>(), view_dirs.data_ptr<float>(), t_max.data_ptr<float>(), \
+    jitter.data_ptr<float>(), camera_pos.data_ptr<float>(), light_pos.data_ptr<float>(), \
+    pass_intensity.data_ptr<float>(), frame.data_ptr<float>(), half.data_ptr<float>(), \
+    cos_half.data_ptr<float>(), tan_half.data_ptr<float>(), inv_soft_width.data_ptr<float>(), \
+    rgb.data_ptr<float>(), gobo.data_ptr<int64_t>(), gobos.data_ptr<float>(), sigma_t.data_ptr<float>(), \
+    sigma_s.data_ptr<float>(), anisotropy.data_ptr<float>(), TEXELS, map_offset.data_ptr<int64_t>(), \
+    map_rows.data_ptr<int64_t>(), out.data_ptr<float>(), static_cast<int>(threads)
+    if (half_maps)
+        fog_items_raw<uint16_t>(SHOWRENDER_FOG_ARGS(reinterpret_cast<const uint16_t*>(texels.data_ptr<at::Half>())));
+    else
+        fog_items_raw<float>(SHOWRENDER_FOG_ARGS(texels.numel() ? texels.data_ptr<float>() : nullptr));
+#undef SHOWRENDER_FOG_ARGS
 }
 """
 
@@ -284,10 +434,15 @@ def _build():
         from torch.utils.cpp_extension import load_inline
 
         try:
+            flags = ["-O3", "-fopenmp", "-march=native", "-ffast-math"]
+            if platform.machine().lower() in ("x86_64", "amd64"):
+                # 256-bit vectors where the CPU has them: gcc's tuning for Zen 1 picks
+                # 128-bit ones, which measured 12 % slower here (two 128-bit halves per
+                # instruction, but half the loop overhead and more work in flight).
+                flags.append("-mprefer-vector-width=256")
             _MODULE = load_inline(
                 name="showrender_fused_fog", cpp_sources=[_BINDING, _source(_KERNEL)], functions=["fog_items"],
-                extra_cflags=["-O3", "-fopenmp", "-march=native", "-ffast-math"],
-                extra_ldflags=["-fopenmp", "-lmvec", "-lm"], verbose=False,
+                extra_cflags=flags, extra_ldflags=["-fopenmp", "-lm"], verbose=False,
             )
         except Exception as err:  # noqa: BLE001 - any build failure means: march with the torch code
             text = [line for line in str(err).strip().splitlines() if line.strip()]
@@ -303,28 +458,41 @@ def fused_fog_problem() -> str | None:
     return _PROBLEM
 
 
-def fused_fog_items(scene, flat: dict, fog, look, light, tile, lights: int, steps: int) -> torch.Tensor:
-    """(A, S, 3) fog of items (look, light, tile), as ``relight._shade_fog`` (CPU, float32).
+def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, steps: int, out: torch.Tensor) -> None:
+    """Add the fog of ``items`` (A, 3) long (look, light, tile) into ``out`` (N * Nt, S, 3), tile
+    order, as ``relight._shade_fog`` and an ``index_add_`` would (CPU, float32).
 
-    Lights with a distance map (``scene.shadow_rows`` > 0) fetch it; the float16 maps
-    are widened to float32 for the kernel (what the torch code compares in).
+    The kernel sorts nothing itself: items are put in (look, tile) order here, so that one
+    thread adds all the lights of a tile, in light order (the same sum whatever the thread
+    count). Lights with a distance map (``scene.shadow_rows`` > 0) fetch it, float16 maps as
+    stored (the kernel widens each texel it reads, as the torch code compares in float32).
     """
     module = _build()
     if module is None:
         raise RuntimeError(f"the fused fog kernel is not available: {_PROBLEM}")
-    f32 = lambda x: x.contiguous().float()  # noqa: E731
+    if items.shape[0] == 0:
+        return
+    tiles = scene.hit.shape[0]
+    items = items[torch.argsort(items[:, 0] * tiles + items[:, 2], stable=True)]
+    look, light, tile = (x.contiguous() for x in items.unbind(1))
+    f32 = lambda x: x.contiguous().float()  # noqa: E731 - no copy for what is already so
     texels = getattr(scene, "shadow_texels", None)
     if texels is None:
         texels = torch.zeros(0)
         offset = rows = torch.zeros(scene.light_pos.shape[0], dtype=torch.long)
     else:
         offset, rows = scene.shadow_offset.contiguous(), scene.shadow_rows.contiguous()
-    return module.fog_items(
-        look.contiguous(), light.contiguous(), tile.contiguous(),
+        if texels.dtype not in (torch.float16, torch.float32):
+            texels = texels.float()
+        texels = texels.contiguous()
+        if texels.data_ptr() % 4:  # a view at an odd half: the kernel reads halves in aligned pairs
+            texels = texels.clone()
+    module.fog_items(
+        look, light, tile,
         f32(scene.view_dirs), f32(scene.t_max), f32(scene.jitter),
         f32(scene.camera_pos), f32(scene.light_pos), f32(scene.pass_intensity),
         f32(flat["frame"]), f32(flat["half"]), f32(flat["cos"]), f32(flat["tan"]), f32(flat["isw"]),
         f32(flat["rgb"]), flat["gobo"].contiguous(), f32(scene.gobos),
-        f32(fog.sigma_t), f32(fog.sigma_s), f32(fog.anisotropy), f32(texels), offset, rows,
+        f32(fog.sigma_t), f32(fog.sigma_s), f32(fog.anisotropy), texels, offset, rows, out,
         int(lights), int(steps), torch.get_num_threads(),
     )

@@ -23,14 +23,13 @@ import torch
 
 from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
 from showrender.kernel.fog import cone_interval, march_fog
-from showrender.kernel.fused_fog import fused_fog_items, fused_fog_problem
+from showrender.kernel.fused_fog import fused_fog_add, fused_fog_problem
 from showrender.kernel.upsample import UpsampleGuide, bilateral_guide, subsample, upsample
 
 TILE = 16  # pixels along a tile's edge
 _FOG_SPHERES = 16  # spheres covering one tile's camera rays, for culling
 _SURFACE_CHUNK = 1 << 17  # pixel evaluations per chunk
 _FOG_CHUNK = 1 << 18  # pixel x step evaluations per chunk
-_FUSED_CHUNK = 2048  # items per call of the fused kernel (6 MB of output)
 _ANGLE_SLACK = 1e-4  # radians added to culling tests so float error never drops a lit tile
 
 
@@ -411,12 +410,9 @@ def _add_fog(scene, beams, flat, fog, steps, compiled, out):
     lights = beams.rgb.shape[1]
     tiles, size = scene.hit.shape
     if compiled and fused_fog_available(out.device):
-        # One fused pass per ray in C++ (kernel/fused_fog.py): open, gobo and shadowed
-        # items alike, in chunks large enough to keep both cores busy.
-        items = fog_items(scene, beams)
-        for start in range(0, items.shape[0], _FUSED_CHUNK):
-            look, light, tile = items[start : start + _FUSED_CHUNK].unbind(1)
-            out.index_add_(0, look * tiles + tile, fused_fog_items(scene, flat, fog, look, light, tile, lights, steps))
+        # One fused pass per item in C++ (kernel/fused_fog.py): open, gobo and shadowed
+        # items alike, added straight into the image (no per-item temporaries).
+        fused_fog_add(scene, flat, fog, fog_items(scene, beams), lights, steps, out)
         return
     march = compiled_march() if compiled else march_fog
     for by_gobo in _by_gobo(fog_items(scene, beams), beams):

@@ -90,14 +90,15 @@ def test_fused_fog_at_reduced_resolution_and_other_step_counts(fused):
     _close(relight(half, beams, FOG, steps=8, compiled=True), relight(half, beams, FOG, steps=8))
 
 
-def test_fused_fog_fetches_the_distance_maps_as_the_torch_march(fused):
-    """Two of the three lights with a map (a box under the first, float16 as loaded); the
-    third has none and fetches nothing."""
+@pytest.mark.parametrize("storage", [torch.float16, torch.float32])
+def test_fused_fog_fetches_the_distance_maps_as_the_torch_march(fused, storage):
+    """Two of the three lights with a map (a box under the first; float16 as loaded, read as
+    halves by the kernel, or float32); the third has none and fetches nothing."""
     from synthetic import box_distance_map
 
     lights = [[0.0, 1.0, 5.0], [-2.0, 0.0, 4.0]]
     maps = [torch.from_numpy(box_distance_map(np.array(light), [-0.6, 0.4, 3.0], [0.6, 1.6, 3.3], rows=128))
-            .half() for light in lights] + [None]
+            .to(storage) for light in lights] + [None]
     plain, grey, _ = _scene()
     scene, _, _ = _scene(maps=maps)
     plain.gobos = scene.gobos = grey
@@ -105,6 +106,47 @@ def test_fused_fog_fetches_the_distance_maps_as_the_torch_march(fused):
     eager = relight(scene, beams, FOG, steps=8)
     assert float((relight(plain, beams, FOG, steps=8) - eager).max()) > 0.05 * float(eager.max()), "no shadow"
     _close(relight(scene, beams, FOG, steps=8, compiled=True), eager)
+
+
+def test_fused_fog_reads_half_maps_bit_for_bit_as_float32(fused):
+    """The kernel widens each float16 texel it reads (no float32 copy of the maps): the same
+    pixels as the maps widened beforehand, bit for bit, with a map holding every kind of
+    half (zero, subnormals, normals, the largest finite, inf = nothing hit), and from a
+    buffer that starts at an odd half (a view), which the kernel may not read in pairs."""
+    from synthetic import box_distance_map
+
+    light = np.array([0.0, 1.0, 5.0])
+    box = box_distance_map(light, [-0.6, 0.4, 3.0], [0.6, 1.6, 3.3], rows=64, floor=False)  # inf: nothing hit
+    special = torch.tensor([0.0, 2.0**-24, 3 * 2.0**-20, 2.0**-14, 0.1, 1.0, 65504.0, float("inf")])
+    half = torch.from_numpy(box).half().reshape(-1)
+    half[: 64 * 128 // 4] = special.half().repeat(64 * 128 // 4 // 8)  # the upper latitudes
+    half = half.reshape(64, 128)
+    scene, grey, _ = _scene(maps=[half, None, half])
+    wide, _, _ = _scene(maps=[half.float(), None, half.float()])
+    scene.gobos = wide.gobos = grey
+    beams = _beams(scene, True)
+    fast = relight(scene, beams, FOG, steps=8, compiled=True)
+    assert torch.equal(fast, relight(wide, beams, FOG, steps=8, compiled=True))
+    buffer = torch.cat([torch.zeros(1, dtype=torch.float16), scene.shadow_texels])[1:]  # starts at an odd half
+    assert buffer.data_ptr() % 4
+    scene.shadow_texels = buffer
+    assert torch.equal(relight(scene, beams, FOG, steps=8, compiled=True), fast)
+
+
+def test_fused_fog_sum_does_not_depend_on_the_thread_count(fused):
+    """Each (look, tile) is summed by one thread in light order: 1 and 2 threads, same bits."""
+    scene, grey, _ = _scene()
+    scene.gobos = grey
+    beams = _beams(scene, True)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = relight(scene, beams, FOG, steps=8, compiled=True)
+        torch.set_num_threads(2)
+        two = relight(scene, beams, FOG, steps=8, compiled=True)
+    finally:
+        torch.set_num_threads(before)
+    assert torch.equal(one, two)
 
 
 def test_without_the_kernel_the_compiled_path_is_the_torch_code(monkeypatch):
