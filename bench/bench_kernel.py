@@ -16,6 +16,10 @@ fog rows time the whole relight with fog (its surface term included).
 subprocess with ``PYTHONPATH=DIR``.
 
     python bench/bench_kernel.py --fog-shadows [--compiled]   # the fog term with and without distance maps
+    python bench/bench_kernel.py --surface [--threads 1]      # the surface term alone: eager, fused, naive
+
+The surface rows time ``relight`` without fog: "eager" with the fused surface kernel
+turned off (``SHOWRENDER_NO_FUSED_SURFACE=1``), "fused C++" as it runs by default on a CPU.
 """
 
 from __future__ import annotations
@@ -43,6 +47,10 @@ try:  # this checkout's additions; absent in an older one timed with --before
     from showrender.kernel.relight import with_fog_samples  # noqa: E402
 except ImportError:  # pragma: no cover
     fused_fog_problem = with_fog_samples = None
+try:  # the fused surface kernel (issue 17); absent in an older checkout
+    from showrender.kernel.fused_surface import fused_surface_problem  # noqa: E402
+except ImportError:  # pragma: no cover
+    fused_surface_problem = None
 from synthetic import floor_hits, floor_radiance  # noqa: E402
 
 
@@ -173,7 +181,7 @@ def kernel_rows(args, dev, light_frames, with_new=True):
         rows[key] = (light_frames / wall, cpu, load)
 
     with torch.inference_mode():
-        row(("eager", "surface"), lambda: relight(st, bp, None, steps=args.steps))
+        rows.update(surface_rows(st, bp, args, dev, light_frames))
         row(("eager", "fog"), lambda: relight(st, bp, fog, steps=args.steps))
         os.environ["SHOWRENDER_NO_FUSED_FOG"] = "1"  # the torch.compile'd march alone
         try:
@@ -191,6 +199,47 @@ def kernel_rows(args, dev, light_frames, with_new=True):
                     row((f"fused, fog_scale 1/{step}", "fog"),
                         lambda: relight(small, bp, fog, steps=args.steps, compiled=True))
     return rows, scene, beams
+
+
+class _EnvSet:
+    """Set an environment variable for a block, restoring what was there."""
+
+    def __init__(self, name):
+        self.name = name
+
+    def __enter__(self):
+        self.saved = os.environ.get(self.name)
+        os.environ[self.name] = "1"
+
+    def __exit__(self, *exc):
+        if self.saved is None:
+            del os.environ[self.name]
+        else:
+            os.environ[self.name] = self.saved
+
+
+def surface_rows(st, bp, args, dev, light_frames):
+    """{(path, "surface"): (light-frames/s, CPU s per run, load)}: relight without fog through the
+    torch code (the fused kernel turned off) and, where it builds, the fused C++ kernel (the default)."""
+    rows = {}
+
+    def row(key, fn):
+        wall, cpu, load = timed(fn, args.repeat)
+        rows[key] = (light_frames / wall, cpu, load)
+
+    with _EnvSet("SHOWRENDER_NO_FUSED_SURFACE"):
+        row(("eager", "surface"), lambda: relight(st, bp, None, steps=args.steps))
+    if fused_surface_problem is not None and dev.type == "cpu" and fused_surface_problem() is None:
+        row(("fused C++", "surface"), lambda: relight(st, bp, None, steps=args.steps))
+    return rows
+
+
+def surface_only_rows(args, dev, light_frames, with_new=True):
+    """``--surface``: the surface rows alone, as ``kernel_rows`` returns them (with the case)."""
+    scene, beams = make_case(args.width, args.height, args.lights, args.looks, args.steps)
+    st, bp, _ = to_torch(scene, beams, dev, args.width, args.height)
+    with torch.inference_mode():
+        return surface_rows(st, bp, args, dev, light_frames), scene, beams
 
 
 def fog_shadow_cost(args) -> None:
@@ -276,6 +325,8 @@ def main():
     ap.add_argument("--shadow-rows", type=int, default=1024, help="distance map height (width = 2x)")
     ap.add_argument("--shadow-float32", action="store_true", help="maps stored as float32 (default float16)")
     ap.add_argument("--compiled", action="store_true", help="with --fog-shadows: the compiled march too")
+    ap.add_argument("--surface", action="store_true",
+                    help="only the surface rows (eager, fused C++) and the naive surface (issue 17)")
     args = ap.parse_args()
     if args.fog_shadows:
         fog_shadow_cost(args)
@@ -283,17 +334,20 @@ def main():
     torch.set_num_threads(args.threads)
     dev = torch.device(args.device)
     light_frames = args.lights * args.looks
+    rows_of = surface_only_rows if args.surface else kernel_rows
     if args.json:  # run by --before in another checkout: its kernel's rows only
-        rows, _, _ = kernel_rows(args, dev, light_frames, with_new=False)
+        rows, _, _ = rows_of(args, dev, light_frames, with_new=False)
         print(json.dumps([[list(k), list(v)] for k, v in rows.items()]))
         return
     print(f"# {args.width}x{args.height}, {args.lights} lights x {args.looks} looks, fog {args.steps} steps, "
           f"device {args.device}, torch {torch.__version__}, {torch.get_num_threads()} threads, "
           f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}; fused kernel: "
-          f"{(fused_fog_problem() or 'built') if fused_fog_problem else 'absent'}")
+          f"{(fused_fog_problem() or 'built') if fused_fog_problem else 'absent'}; fused surface: "
+          f"{(fused_surface_problem() or 'built') if fused_surface_problem else 'absent'}")
     rows = {}
     if args.before is not None:
         argv = [sys.executable, str(args.before / "bench" / "bench_kernel.py"), "--json", "--skip-naive",
+                *(["--surface"] if args.surface else []),
                 *(f"--{k}={getattr(args, k)}" for k in ("width", "height", "lights", "looks", "steps", "device",
                                                         "repeat", "threads"))]
         # main's bench has no --json/--threads: this file's own functions run on the other checkout's kernel
@@ -303,10 +357,10 @@ def main():
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         for key, value in json.loads(out.stdout.strip().splitlines()[-1]):
             rows[(f"before: {key[0]}", key[1])] = tuple(value)
-    new_rows, scene, beams = kernel_rows(args, dev, light_frames)
+    new_rows, scene, beams = rows_of(args, dev, light_frames)
     rows.update(new_rows)
     if not args.skip_naive:
-        for term, f in (("surface", None), ("fog", (0.05, 0.045, 0.3))):
+        for term, f in (("surface", None), ("fog", (0.05, 0.045, 0.3)))[: 1 if args.surface else 2]:
             start, cpu = time.perf_counter(), time.process_time()
             naive_numpy(scene, beams, 0, f, args.steps)
             rows[("naive numpy", term)] = (args.lights / (time.perf_counter() - start),

@@ -24,6 +24,7 @@ import torch
 from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
 from showrender.kernel.fog import cone_interval, march_fog
 from showrender.kernel.fused_fog import fused_fog_add, fused_fog_problem
+from showrender.kernel.fused_surface import fused_surface, fused_surface_problem
 from showrender.kernel.upsample import UpsampleGuide, bilateral_guide, subsample, upsample
 
 TILE = 16  # pixels along a tile's edge
@@ -375,6 +376,8 @@ def relight(
             C++ kernel (``kernel/fused_fog.py``; built once per machine, a minute
             or more) where it builds, else (and on a GPU) ``march_fog`` through
             torch.compile (the first call in a process compiles, some seconds).
+            The surface term is shaded by its fused C++ kernel on any CPU where
+            it builds (``fused_surface_available``), compiled or not.
 
     Returns:
         (N, H, W, 3) linear radiance, float32.
@@ -384,17 +387,24 @@ def relight(
     marching = fog is not None and steps > 0 and bool((fog.sigma_s > 0).any())
     if marching and scene.jitter.shape[-1] < steps:
         raise ValueError(f"scene jitter has {scene.jitter.shape[-1]} steps, {steps} asked for")
-    out = torch.zeros((n * tiles, size, 3), dtype=torch.float32, device=scene.positions.device)
     flat = _flat_beams(beams)
     sigma_t = fog.sigma_t if fog is not None else None
-    for items in _by_gobo(surface_items(scene, beams), beams):
-        chunk = max(1, _SURFACE_CHUNK // size)
-        for start in range(0, items.shape[0], chunk):
-            look, light, tile = items[start : start + chunk].unbind(1)
-            value = _shade_surface(scene, flat, look, light, tile, lights, sigma_t)
-            out.index_add_(0, look * tiles + tile, value)
-    if not marching:
-        return from_tiles(out.reshape(n, tiles, size, 3), scene.height, scene.width)
+    if fused_surface_available(scene.positions.device):
+        # One fused pass per (look, tile) in C++ (kernel/fused_surface.py), written straight
+        # into the image when there is no fog to add to the tiles.
+        out = fused_surface(scene, flat, surface_items(scene, beams), n, lights, sigma_t, image_order=not marching)
+        if not marching:
+            return out
+    else:
+        out = torch.zeros((n * tiles, size, 3), dtype=torch.float32, device=scene.positions.device)
+        for items in _by_gobo(surface_items(scene, beams), beams):
+            chunk = max(1, _SURFACE_CHUNK // size)
+            for start in range(0, items.shape[0], chunk):
+                look, light, tile = items[start : start + chunk].unbind(1)
+                value = _shade_surface(scene, flat, look, light, tile, lights, sigma_t)
+                out.index_add_(0, look * tiles + tile, value)
+        if not marching:
+            return from_tiles(out.reshape(n, tiles, size, 3), scene.height, scene.width)
     fog_scene = _fog_scene(scene)
     fog_out = out if fog_scene is scene else torch.zeros_like(out[: n * fog_scene.hit.shape[0]])
     _add_fog(fog_scene, beams, flat, fog, steps, compiled, fog_out)
@@ -428,6 +438,13 @@ def fused_fog_available(device: torch.device | str) -> bool:
     """Whether ``relight(compiled=True)`` marches fog with the fused C++ kernel on ``device``
     (a CPU where it builds; :func:`~showrender.kernel.fused_fog.fused_fog_problem` says why not)."""
     return torch.device(device).type == "cpu" and fused_fog_problem() is None
+
+
+def fused_surface_available(device: torch.device | str) -> bool:
+    """Whether ``relight`` shades surfaces with the fused C++ kernel on ``device``: on a CPU
+    where it builds (some seconds, once per machine) and ``SHOWRENDER_NO_FUSED_SURFACE`` is
+    unset; :func:`~showrender.kernel.fused_surface.fused_surface_problem` says why not."""
+    return torch.device(device).type == "cpu" and fused_surface_problem() is None
 
 
 def _flat_beams(beams: BeamParams) -> dict[str, torch.Tensor]:
