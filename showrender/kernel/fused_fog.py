@@ -171,15 +171,15 @@ struct Rays {
 
 // fog.march_fog (and shadow.shadow_lookup) for the item's `count` rays: the steps one after
 // the other, the rays side by side in the vector lanes; the sums times the step into rays.a*.
-template <bool GOBO, bool SHADOW, typename Texel>
+// GOBO: 0 open, 1 a grey gobo (one channel: a third of the fetches), 3 a coloured one.
+template <int GOBO, bool SHADOW, typename Texel>
 void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
     const float fx = it.fx, fy = it.fy, fz = it.fz, ox = it.ox, oy = it.oy, oz = it.oz;
     const float h = it.h, ramp = it.ramp, tan_h = it.tan_h, sigma_t = it.sigma_t;
     const float hg_a = it.hg_a, hg_b = it.hg_b, hg_num = it.hg_num;
     const float* __restrict gobo = it.gobo;
     const Texel* __restrict texels = it.texels;
-    const int gs = it.gsize, stride = it.channels, rows = it.rows, width = 2 * it.rows;
-    const int m = stride > 1 ? 1 : 0, e = stride > 1 ? 2 : 0;  // grey gobos: channel 0 three times
+    const int gs = it.gsize, stride = GOBO == 1 ? 1 : it.channels, rows = it.rows, width = 2 * it.rows;
     const float frows = static_cast<float>(rows), map_scale = frows / kPi;
     const float* __restrict ta_ = rays.ta; const float* __restrict dt_ = rays.dt;
     const float* __restrict b_ = rays.b; const float* __restrict perp2_ = rays.perp2;
@@ -223,9 +223,9 @@ void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
                 w *= top + (bottom - top) * ey;
             }
             if (GOBO) {  // beam.gobo_uv and beam.sample_gobo (bilinear, edges clamped)
-                const float zt = std::max(z, 1e-12f) * tan_h;
-                const float u = clampf(0.5f + 0.5f * (fx + s * dx_[i]) / zt, 0.0f, 1.0f);
-                const float v = clampf(0.5f - 0.5f * (fy + s * dy_[i]) / zt, 0.0f, 1.0f);
+                const float half_zt = 0.5f / (std::max(z, 1e-12f) * tan_h);  // one division for u and v
+                const float u = clampf(0.5f + (fx + s * dx_[i]) * half_zt, 0.0f, 1.0f);
+                const float v = clampf(0.5f - (fy + s * dy_[i]) * half_zt, 0.0f, 1.0f);
                 const float gx = u * gs - 0.5f, gy = v * gs - 0.5f;
                 const float x0f = std::floor(gx), y0f = std::floor(gy);
                 const float wx = gx - x0f, wy = gy - y0f;
@@ -237,8 +237,10 @@ void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
                 const float w00 = w * (1 - wx) * (1 - wy), w01 = w * wx * (1 - wy);
                 const float w10 = w * (1 - wx) * wy, w11 = w * wx * wy;
                 o0[i] += w00 * gobo[i00] + w01 * gobo[i01] + w10 * gobo[i10] + w11 * gobo[i11];
-                o1[i] += w00 * gobo[i00 + m] + w01 * gobo[i01 + m] + w10 * gobo[i10 + m] + w11 * gobo[i11 + m];
-                o2[i] += w00 * gobo[i00 + e] + w01 * gobo[i01 + e] + w10 * gobo[i10 + e] + w11 * gobo[i11 + e];
+                if (GOBO == 3) {
+                    o1[i] += w00 * gobo[i00 + 1] + w01 * gobo[i01 + 1] + w10 * gobo[i10 + 1] + w11 * gobo[i11 + 1];
+                    o2[i] += w00 * gobo[i00 + 2] + w01 * gobo[i01 + 2] + w10 * gobo[i10 + 2] + w11 * gobo[i11 + 2];
+                }
             } else {
                 o0[i] += w;
             }
@@ -246,8 +248,8 @@ void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
     }
     for (int i = 0; i < count; ++i) {  // the sums times the step (march_fog's length / steps)
         o0[i] *= dt_[i];
-        o1[i] = GOBO ? o1[i] * dt_[i] : o0[i];
-        o2[i] = GOBO ? o2[i] * dt_[i] : o0[i];
+        o1[i] = GOBO == 3 ? o1[i] * dt_[i] : o0[i];  // open and grey: one channel, three times
+        o2[i] = GOBO == 3 ? o2[i] * dt_[i] : o0[i];
     }
 }
 
@@ -337,10 +339,10 @@ void fog_items_raw(
         if (count == 0) continue;
         // Pass 2: the march. Open beams skip the gobo, lights without a map the lookup.
         const int k = static_cast<int>(steps);
-        if (gob == 0 && it.rows == 0) march_rays<false, false>(it, rays, count, k);
-        else if (gob == 0) march_rays<false, true>(it, rays, count, k);
-        else if (it.rows == 0) march_rays<true, false>(it, rays, count, k);
-        else march_rays<true, true>(it, rays, count, k);
+        const bool grey = it.channels == 1, mapped = it.rows > 0;
+        if (gob == 0) mapped ? march_rays<0, true>(it, rays, count, k) : march_rays<0, false>(it, rays, count, k);
+        else if (grey) mapped ? march_rays<1, true>(it, rays, count, k) : march_rays<1, false>(it, rays, count, k);
+        else mapped ? march_rays<3, true>(it, rays, count, k) : march_rays<3, false>(it, rays, count, k);
         const float scale_l = pi[l] * ss[n];
         const float sr = col[3 * nl] * scale_l, sg = col[3 * nl + 1] * scale_l, sb = col[3 * nl + 2] * scale_l;
         float* dst = o + (n * tiles + t) * size * 3;
