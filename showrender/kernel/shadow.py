@@ -81,15 +81,17 @@ def shadow_lookup(texels: torch.Tensor, offset: torch.Tensor, rows: torch.Tensor
     y = torch.acos((wz / dist).clamp_(-1.0, 1.0)).mul_(scale).sub_(0.5)
     x0, y0 = torch.floor(x), torch.floor(y)
     fx, fy = x.sub_(x0), y.sub_(y0)
-    width = 2 * rows
-    c0 = torch.remainder(x0.long(), width)  # longitude wraps
-    c1 = torch.where(c0 + 1 == width, 0, c0 + 1)
-    last = rows - 1
-    r0 = y0.long()
-    r1 = torch.minimum(r0 + 1, last)  # latitude clamps at the poles
-    r0 = r0.clamp_(min=0)
-    base0 = r0.mul_(width).add_(offset)
-    base1 = r1.mul_(width).add_(offset)
+    # Indices in int32 (a fifth of int64's cost here; a scene's maps hold fewer than 2^31 texels).
+    # x in [-0.5, W - 0.5], so x0 in [-1, W - 1]: the wrap is one step, not a remainder.
+    width = (2 * rows).to(torch.int32)
+    c0 = x0.to(torch.int32)
+    c0 = torch.where(c0 < 0, c0 + width, c0)  # longitude wraps
+    c1 = c0 + 1
+    c1 = torch.where(c1 == width, 0, c1)
+    r0 = y0.to(torch.int32)  # y in [-0.5, H - 0.5]: latitude clamps at the poles
+    r1 = torch.minimum(r0 + 1, (rows - 1).to(torch.int32))
+    base0 = r0.clamp_(min=0).mul_(width).add_(offset.to(torch.int32))
+    base1 = r1.mul_(width).add_(offset.to(torch.int32))
     shape = base0.shape
     limit = (dist * (1.0 - bias_rel) - bias_m).expand(shape).reshape(-1)
 
