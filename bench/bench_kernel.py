@@ -15,6 +15,7 @@ fog rows time the whole relight with fog (its surface term included).
 ``git worktree add --detach DIR main``) on the same case in this run, in a
 subprocess with ``PYTHONPATH=DIR``.
 
+    python bench/bench_kernel.py --fused-only [--threads 1]   # the surface rows and the fused fog rows only
     python bench/bench_kernel.py --fog-shadows [--compiled]   # the fog term with and without distance maps
     python bench/bench_kernel.py --surface [--threads 1]      # the surface term alone: eager, fused, naive
 
@@ -180,21 +181,24 @@ def kernel_rows(args, dev, light_frames, with_new=True):
         wall, cpu, load = timed(fn, args.repeat)
         rows[key] = (light_frames / wall, cpu, load)
 
+    fused_only = getattr(args, "fused_only", False)
     with torch.inference_mode():
         rows.update(surface_rows(st, bp, args, dev, light_frames))
-        row(("eager", "fog"), lambda: relight(st, bp, fog, steps=args.steps))
-        os.environ["SHOWRENDER_NO_FUSED_FOG"] = "1"  # the torch.compile'd march alone
-        try:
-            row(("torch.compile march", "fog"), lambda: relight(st, bp, fog, steps=args.steps, compiled=True))
-        finally:
-            del os.environ["SHOWRENDER_NO_FUSED_FOG"]
+        if not fused_only:
+            row(("eager", "fog"), lambda: relight(st, bp, fog, steps=args.steps))
+            os.environ["SHOWRENDER_NO_FUSED_FOG"] = "1"  # the torch.compile'd march alone
+            try:
+                row(("torch.compile march", "fog"), lambda: relight(st, bp, fog, steps=args.steps, compiled=True))
+            finally:
+                del os.environ["SHOWRENDER_NO_FUSED_FOG"]
         if with_new and with_fog_samples is not None:
             fused = fused_fog_problem() is None and dev.type == "cpu"
             if fused:
                 row(("fused C++", "fog"), lambda: relight(st, bp, fog, steps=args.steps, compiled=True))
             for step in (2, 4):
                 small = with_fog_samples(st, step)
-                row((f"eager, fog_scale 1/{step}", "fog"), lambda: relight(small, bp, fog, steps=args.steps))
+                if not fused_only:
+                    row((f"eager, fog_scale 1/{step}", "fog"), lambda: relight(small, bp, fog, steps=args.steps))
                 if fused:
                     row((f"fused, fog_scale 1/{step}", "fog"),
                         lambda: relight(small, bp, fog, steps=args.steps, compiled=True))
@@ -318,6 +322,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--threads", type=int, default=2, help="torch threads (the fused kernel uses as many)")
     ap.add_argument("--skip-naive", action="store_true")
+    ap.add_argument("--fused-only", action="store_true",
+                    help="only the eager surface and the fused fog rows (a short run; implies --skip-naive)")
     ap.add_argument("--before", type=Path, help="another checkout whose kernel to time in this run")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # the --before subprocess
     ap.add_argument("--fog-shadows", action="store_true",
@@ -359,7 +365,7 @@ def main():
             rows[(f"before: {key[0]}", key[1])] = tuple(value)
     new_rows, scene, beams = rows_of(args, dev, light_frames)
     rows.update(new_rows)
-    if not args.skip_naive:
+    if not (args.skip_naive or args.fused_only):
         for term, f in (("surface", None), ("fog", (0.05, 0.045, 0.3)))[: 1 if args.surface else 2]:
             start, cpu = time.perf_counter(), time.process_time()
             naive_numpy(scene, beams, 0, f, args.steps)
@@ -370,6 +376,15 @@ def main():
         naive = rows.get(("naive numpy", term))
         ratio = f"{lfps / naive[0]:8.1f}" if naive else "       -"
         print(f"{name:<28} {term:<8} {lfps:15.2f} {ratio} {cpu:10.3f} {load:6.2f}")
+    # the fog term alone: each fog row less the surface row of the path relight takes by default
+    surface_key = ("fused C++", "surface") if ("fused C++", "surface") in rows else ("eager", "surface")
+    surface = rows.get(surface_key)
+    if surface is not None:
+        print(f"# the fog term alone (a fog row less the {surface_key[0]} surface row): light-frames/s, CPU s per run")
+        for (name, term), (lfps, cpu, _) in rows.items():
+            if term == "fog" and not name.startswith(("naive", "before")):
+                fog_wall = light_frames / lfps - light_frames / surface[0]
+                print(f"#   {name:<28} {light_frames / fog_wall:8.2f} {cpu - surface[1]:8.3f}")
 
 
 if __name__ == "__main__":
