@@ -360,7 +360,10 @@ def main():
         code = (f"import sys; sys.argv = {argv[1:]!r}; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
                 "import bench_kernel; bench_kernel.main()")
         env = dict(os.environ, PYTHONPATH=str(args.before))
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        # cwd: `python -c` puts the working directory ahead of PYTHONPATH, so run from the
+        # repository root the other checkout's showrender would be shadowed by this one's
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                             cwd=str(args.before))
         for key, value in json.loads(out.stdout.strip().splitlines()[-1]):
             rows[(f"before: {key[0]}", key[1])] = tuple(value)
     new_rows, scene, beams = rows_of(args, dev, light_frames)
