@@ -110,16 +110,20 @@ def test_fused_fog_fetches_the_distance_maps_as_the_torch_march(fused, storage):
 
 def test_fused_fog_reads_half_maps_bit_for_bit_as_float32(fused):
     """The kernel widens each float16 texel it reads (no float32 copy of the maps): the same
-    pixels as the maps widened beforehand, bit for bit, with a map holding every kind of
-    half (zero, subnormals, normals, the largest finite, inf = nothing hit), and from a
-    buffer that starts at an odd half (a view), which the kernel may not read in pairs."""
+    pixels as the maps widened beforehand, bit for bit, with maps whose distances straddle
+    the fog samples' (random, 0 to 12 m: every texel's value decides) and hold every kind
+    of half (zero, subnormals, the largest finite, inf = nothing hit), and from a buffer
+    that starts at an odd half (a view), which the kernel may not read in pairs."""
     from synthetic import box_distance_map
 
     light = np.array([0.0, 1.0, 5.0])
     box = box_distance_map(light, [-0.6, 0.4, 3.0], [0.6, 1.6, 3.3], rows=64, floor=False)  # inf: nothing hit
     special = torch.tensor([0.0, 2.0**-24, 3 * 2.0**-20, 2.0**-14, 0.1, 1.0, 65504.0, float("inf")])
     half = torch.from_numpy(box).half().reshape(-1)
-    half[: 64 * 128 // 4] = special.half().repeat(64 * 128 // 4 // 8)  # the upper latitudes
+    gen = torch.Generator().manual_seed(3)
+    noisy = torch.rand(half.shape, generator=gen) < 0.5
+    half[noisy] = (torch.rand(int(noisy.sum()), generator=gen) * 12.0).half()
+    half[::97] = special.half().repeat(-(-half[::97].numel() // 8))[: half[::97].numel()]
     half = half.reshape(64, 128)
     scene, grey, _ = _scene(maps=[half, None, half])
     wide, _, _ = _scene(maps=[half.float(), None, half.float()])
@@ -127,6 +131,7 @@ def test_fused_fog_reads_half_maps_bit_for_bit_as_float32(fused):
     beams = _beams(scene, True)
     fast = relight(scene, beams, FOG, steps=8, compiled=True)
     assert torch.equal(fast, relight(wide, beams, FOG, steps=8, compiled=True))
+    _close(fast, relight(wide, beams, FOG, steps=8))  # and the torch code agrees
     buffer = torch.cat([torch.zeros(1, dtype=torch.float16), scene.shadow_texels])[1:]  # starts at an odd half
     assert buffer.data_ptr() % 4
     scene.shadow_texels = buffer
