@@ -28,8 +28,10 @@ holds this kernel to it). ``SHOWRENDER_NO_FUSED_SURFACE=1`` turns it off.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import math
 import os
+import platform
 
 import torch
 
@@ -294,6 +296,24 @@ _MODULE = None  # the entry point, once built
 _PROBLEM: str | None = None
 
 
+def cpu_tag(cpuinfo: str | None = None) -> str:
+    """8 hex digits naming this CPU's model and instruction sets (``/proc/cpuinfo``'s first
+    processor, else ``platform.processor()``), part of the build's name: the kernel is built
+    with ``-march=native``, and a build cache shared by several machines (a render farm's
+    home directory) must not hand one CPU's build to another (an illegal instruction)."""
+    if cpuinfo is None:
+        try:
+            with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+                cpuinfo = f.read(1 << 16)
+        except OSError:
+            cpuinfo = platform.processor()
+    first = cpuinfo.split("\n\n", 1)[0]
+    keys = ("model name", "flags", "Features", "CPU implementer", "CPU part")
+    wanted = [line for line in first.splitlines() if line.split(":", 1)[0].strip() in keys]
+    text = "\n".join([platform.machine(), *wanted]) if wanted else platform.machine() + first
+    return hashlib.sha1(text.encode()).hexdigest()[:8]
+
+
 def _build():
     """The compiled library, built on first use (once per machine, some seconds; see docs/rendering.md)."""
     global _MODULE, _PROBLEM
@@ -302,7 +322,8 @@ def _build():
 
         try:
             path = load_inline(
-                name="showrender_fused_surface", cpp_sources=[_KERNEL, _BINDING], no_implicit_headers=True,
+                name=f"showrender_fused_surface_{cpu_tag()}", cpp_sources=[_KERNEL, _BINDING],
+                no_implicit_headers=True,
                 is_python_module=False, extra_cflags=["-O3", "-fopenmp", "-march=native", "-ffast-math"],
                 extra_ldflags=["-fopenmp", "-lmvec", "-lm"], verbose=False,
             )

@@ -12,7 +12,7 @@ import torch
 import showrender
 from showrender.kernel.beam import beam_frame
 from showrender.kernel.camera import camera_rays
-from showrender.kernel.fused_surface import fused_surface, fused_surface_problem
+from showrender.kernel.fused_surface import cpu_tag, fused_surface, fused_surface_problem
 from showrender.kernel.relight import (BeamParams, FogParams, _flat_beams, fused_surface_available, make_scene,
                                        relight, surface_items)
 
@@ -176,6 +176,15 @@ def test_bad_arguments_are_refused_not_read_out_of_bounds(fused):
     flat["gobo"] = flat["gobo"] + 5
     with pytest.raises(ValueError, match="gobo index"):
         fused_surface(scene, flat, items, 3, 4, None, image_order=True)
+
+
+def test_builds_are_named_by_the_cpu_they_were_built_for():
+    """-march=native: a build cache shared by machines with other CPUs must not mix builds."""
+    zen = "processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse2 avx2 fma\n\nprocessor\t: 1\n"
+    skylake = "processor\t: 0\nmodel name\t: Intel Xeon\nflags\t\t: fpu sse2 avx2 fma avx512f\n"
+    assert cpu_tag(zen) == cpu_tag(zen + "model name\t: other\n")  # the first processor only
+    assert cpu_tag(zen) != cpu_tag(skylake)
+    assert len(cpu_tag()) == 8 and int(cpu_tag(), 16) >= 0
 
 
 def test_turned_off_by_its_variable_with_a_reason(monkeypatch):
