@@ -132,6 +132,35 @@ def test_two_workers_write_the_same_bytes_and_the_same_movie(cluster, project, r
     assert not list(s.out.rglob(".*tmp*"))
 
 
+def fresh_page_faults(mb: int = 16, times: int = 20) -> int:
+    """On a worker: minor page faults while a frame-sized torch tensor is made and freed
+    ``times`` times (``mb`` MB is 256 pages per MB when each one is a fresh mmap)."""
+    import resource
+
+    import torch
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(times):
+        x = torch.ones(mb * 2**20 // 4)
+        del x
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+
+def test_a_worker_reuses_freed_frame_buffers_as_one_process_does(cluster, project, tmp_path):
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_ for its workers, which made every
+    frame-sized temporary a fresh mmap (40 % more CPU per unit, docs/show.md); a worker
+    that has rendered keeps freed blocks for the next one."""
+    from distributed import Client
+
+    with Client(cluster, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=60)
+        assert all(v == "65536" for v in client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values())
+        render(project, tmp_path / "out", scheduler=cluster.scheduler_address)
+        faults = client.run(fresh_page_faults)
+    pages = 16 * 2**20 // 4096
+    assert all(n < 5 * pages for n in faults.values()), faults   # fresh pages for at most ~1 in 4 of the 20
+
+
 def test_a_worker_killed_mid_render_has_its_units_rerun_with_the_same_bytes(cluster, tmp_path, one_thread):
     """SIGKILL one of the two worker processes while it renders a unit."""
     from distributed import Client
