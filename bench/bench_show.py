@@ -22,17 +22,22 @@ Measured in one run (the machine is shared: compare ratios, not absolutes):
 The 2-hour figure extrapolates the excerpt's composition (40 % fades, a
 cue every 5 s) to 216,000 frames at 30 fps.
 
-``--workers N`` measures the scale-out instead (:func:`bench_workers`): the
-same excerpt written to disk as a venue folder and a show file and rendered
-by ``render_show`` itself (files, previews, movie segments and the join) in
-one run, three ways: one process with torch's default threads (today's
-default), one process with one thread, and a local Dask cluster of N
-one-thread worker processes; then the machinery's cost: per-unit scheduling
-overhead, bytes sent per task, and joining a 2-hour movie from segments.
-The load average and CPU seconds are printed beside each figure.
+``--workers N`` measures the scale-out and the whole show instead
+(:func:`bench_workers`): excerpts of ``--cues`` lengths (default 2 and 12 cues
+of the same composition, one unit of 61 images each) written to disk as a
+venue folder and a show file and rendered by ``render_show`` itself, every
+file written (EXR, the holds' PNG previews, movie segments and the join,
+contact sheet, manifest), two ways one after the other: in this process (the
+``--workers 1`` default below ``--workers auto``'s threshold) and on a new local Dask cluster of N
+one-thread worker processes; a line through (units, seconds) per way gives
+the fixed cost, the cost per unit, the 2-hour show (1,440 units and its join),
+the speed-up and the excerpt length where N workers start to win. Then the
+machinery's cost: the cluster's start, bytes sent per task, per-unit
+scheduling overhead and joining a 2-hour movie from segments. The load
+average and CPU seconds (children included) are printed beside each figure.
 
     python bench/bench_show.py [--width 1280 --height 720 --steps 8 --device cpu]
-    python bench/bench_show.py --workers 2
+    python bench/bench_show.py --workers 2 [--cues 2,12] [--eager]   (the whole-show figure, docs/show.md)
 """
 
 from __future__ import annotations
@@ -91,8 +96,11 @@ def make_venue(width: int, height: int, count: int) -> Venue:
     return venue
 
 
-def make_show(venue: Venue, count: int, moving: int = 2, fade: float = 2.0, hold: float = 3.0) -> Show:
-    """Spots on the front truss, washes on the back; two cues of ``fade`` + ``hold``."""
+def make_show(venue: Venue, count: int, moving: int = 2, fade: float = 2.0, hold: float = 3.0,
+              cues: int = 2) -> Show:
+    """Spots on the front truss, washes on the back; ``cues`` cues of ``fade`` + ``hold`` after the
+    starting look (a cue every 5 s, as the 2-hour benchmark show: 1,440 of them). The random
+    draws are made cue after cue, so the first cues are the same whatever ``cues`` is."""
     half = count // 2
     patch = []
     for i, light in enumerate(venue.spec.lights):
@@ -109,11 +117,11 @@ def make_show(venue: Venue, count: int, moving: int = 2, fade: float = 2.0, hold
             first[fx.id] = FixtureLevels(intensity=0.6, aim=aim(), zoom_deg=16, gobo="rings" if len(first) % 2 else "breakup")
         else:
             first[fx.id] = FixtureLevels(intensity=0.5, aim=aim(), color=(0.4, 0.25, 0.1), zoom_deg=30)
-    cues = [Cue(1, "1", "look A", hold=0.0, levels=first)]  # the excerpt starts with the first fade
+    count_cues, cues = cues, [Cue(1, "1", "look A", hold=0.0, levels=first)]  # the excerpt starts with a fade
     ids = [fx.id for fx in patch]
     spots = [i for i in ids if i.startswith("spot")]
     washes = [i for i in ids if i.startswith("wash")]
-    for n in (2, 3):
+    for n in range(2, count_cues + 2):
         lv = {}
         for fid in rng.choice(ids, 8, replace=False):
             lv[str(fid)] = FixtureLevels(intensity=float(rng.uniform(0.1, 1.0)))
@@ -302,8 +310,9 @@ def write_split(size: tuple[int, int], frames: int, moving: int, steps: int, dev
             renderer.thread_split = lambda depth, split=(torch_threads, exr_threads): split  # this run's split
             movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
             c0, w0 = _clock()
-            renderer.render(unit, movie)
-            movie.close()
+            segment = movie.segment(unit, "")
+            renderer.render(unit, segment)
+            segment.close()
             c1, w1 = _clock()
             n = unit[0].stop - unit[0].start
             print(f"{torch_threads:>9} {exr_threads:>7} {ahead:>5} {(c1 - c0) / n * 1000:12.0f} "
@@ -393,15 +402,23 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
         movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
         units = plan_units([Chunk(seg, seg.start, seg.stop) for seg in segs])
         images = sum(1 if c.still else c.stop - c.start for u in units for c in u)
+        # the fog march render_show picks for the 2-hour show's images (the fused kernel from
+        # COMPILE_MIN_IMAGES on), not the excerpt's own few
+        note = renderer.choose_march(images * SHOW_FRAMES // dmx.frame_count)
+        if note:
+            print(f"warning: {note}")
         c0, w0, t0 = time.process_time(), time.perf_counter(), time.thread_time()
-        for unit in units:
-            renderer.render(unit, movie)
-        movie.close()
+        for unit in units:  # each unit its movie segment, joined at the end, as render_show does
+            segment = movie.segment(unit, "")
+            renderer.render(unit, segment)
+            segment.close()
+        movie.join(units, [""] * len(units))
         cpu, wall, mine = time.process_time() - c0, time.perf_counter() - w0, time.thread_time() - t0
         split = renderer.thread_split(2 if ahead is None else ahead)
     rest = cpu - mine
     scale = SHOW_FRAMES / dmx.frame_count / 3600
-    print(f"with files at {width}x{height} ({moving} spots moving per fade; EXR {renderer.compression}, previews "
+    print(f"with files at {width}x{height} ({moving} spots moving per fade; fog march {renderer.march}; EXR "
+          f"{renderer.compression}, previews "
           f"{renderer.previews}, H.264; written ahead {ahead if ahead is not None else 'default'}, torch/OpenEXR "
           f"threads {split[0]}/{split[1]}): {images} images of {dmx.frame_count} frames in {wall:.1f} s wall, "
           f"{cpu:.1f} s CPU ({mine:.1f} s kernel thread, {rest:.1f} s writing threads); load average "
@@ -469,7 +486,11 @@ def main() -> None:
     ap.add_argument("--motion-samples", type=int, default=1, help="motion blur samples in the with-files pass")
     ap.add_argument("--skip-ratio", action="store_true", help="leave out the 1-of-96 measurement")
     ap.add_argument("--workers", type=int, default=0,
-                    help="measure the render on a local Dask cluster of N one-thread workers instead (bench_workers)")
+                    help="measure the render on a local Dask cluster of N one-thread workers against one process, "
+                         "every file written, and the 2-hour figure of each (bench_workers) instead")
+    ap.add_argument("--cues", default="2,12", help="--workers: the excerpt lengths, in cues of 5 s (one unit each)")
+    ap.add_argument("--eager", action="store_true", help="--workers: march fog eagerly (default: as the 2-hour "
+                    "show, the fused kernel)")
     add_write_options(ap)
     args = ap.parse_args()
     if args.workers:
@@ -635,130 +656,168 @@ def _load() -> str:
     return "load %.1f %.1f %.1f" % os.getloadavg()
 
 
+def _cpu_with_children() -> float:
+    """CPU seconds of this process and of its finished children (a local cluster's nanny and
+    worker processes, once it is closed), all threads, user + system."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+UNIT_FRAMES = 150  # one cue of the benchmark composition: a 2 s fade and a 3 s hold at 30 fps
+SHOW_UNITS = SHOW_FRAMES // UNIT_FRAMES  # 1,440: the 2-hour show's units
+
+
+def _fit(runs: list[tuple[int, float]]) -> tuple[float, float]:
+    """(fixed, per unit) of the least-squares line through (units, seconds)."""
+    n = np.array([r[0] for r in runs], float)
+    t = np.array([r[1] for r in runs], float)
+    per, fixed = np.polyfit(n, t, 1)
+    return float(fixed), float(per)
+
+
+def bench_workers(args) -> None:
+    """The scale-out and whole-show figures (see the module docstring), in one run.
+
+    For each excerpt length of ``--cues`` (cues of the benchmark composition, one unit of
+    61 images each) the show is written to disk and rendered by ``render_show`` as
+    ``showrender render`` runs it, every file written (EXR, the holds' PNG previews, each
+    unit's movie segment, the join, contact sheet, manifest): in this process (``--workers
+    1``) and on a new local cluster of ``--workers`` N one-thread processes (its start
+    included), one after the other. A line through (units, seconds) per way gives the
+    fixed cost and the cost per unit; the 2-hour show is 1,440 units plus its measured join.
+    """
+    from showrender.formats.show_yaml import read_show
+    from showrender.formats.video import join_segments
+    from showrender.pipeline.show_render import AUTO_MIN_IMAGES, RenderOptions, plan_chunks, plan_units, prepare, \
+        render_show, unit_frames
+
+    lengths = sorted({int(c) for c in args.cues.split(",")})
+    if len(lengths) < 2 or lengths[0] < 1:
+        sys.exit("--cues: give at least two excerpt lengths in cues, e.g. 2,12")
+    march = "eager" if args.eager else "fused"
+    venue = make_venue(args.width, args.height, args.fixtures)
+    print(f"scale-out and whole-show bench: excerpts of {', '.join(map(str, lengths))} cues of the benchmark "
+          f"composition (a 2 s fade and a 3 s hold each: one unit of 61 images), {args.width}x{args.height}, "
+          f"{args.fixtures} fixtures, fog {args.steps} steps, march {march} (as the 2-hour show: "
+          f"{'--eager' if args.eager else 'compile on'}), EXR + hold PNGs + movie segments + join; "
+          f"{os.cpu_count()} cores; torch {torch.get_num_threads()} threads by default; {_load()}")
+    # the 2-hour show marches as render_show decides for 87,840 images: the fused kernel (or compile)
+    base = dict(fog_steps=args.steps, progress=False, compile=not args.eager, motion_samples=args.motion_samples)
+    ways = [("1 process (--workers 1, the in-process default)", 1),
+            (f"{args.workers} one-thread workers (--workers {args.workers}, a new local cluster each run)",
+             args.workers)]
+    runs: dict[int, list[tuple[int, float, float]]] = {w: [] for _, w in ways}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        print(f"{'way':<11} {'cues':>4} {'images':>6} {'wall s':>7} {'CPU s':>7} {'CPU s/unit':>10}  load before / after")
+        last = None
+        for cues in lengths:
+            show = make_show(venue, args.fixtures, moving=args.moving, cues=cues)
+            show_file = write_project(tmp / f"project{cues}", venue, show)
+            loaded = read_show(show_file)
+            for name, workers in ways:
+                out = tmp / f"r{cues}-{workers}"
+                before, c0, t0 = _load(), _cpu_with_children(), time.perf_counter()
+                s = render_show(loaded, RenderOptions(out=out, workers=workers, **base), echo=lambda line: None)
+                wall, cpu = time.perf_counter() - t0, _cpu_with_children() - c0
+                units = cues
+                runs[workers].append((units, wall, cpu))
+                label = "in-process" if workers == 1 else f"{workers} workers"
+                print(f"{label:<11} {cues:>4} {s.stills + s.transition_frames:>6} {wall:7.1f} {cpu:7.1f} "
+                      f"{cpu / units:10.2f}  {before} / {_load()}", flush=True)
+                if workers != 1:
+                    last = (s, out, plan_units(plan_chunks(prepare(loaded, RenderOptions(out=out)),
+                                                           RenderOptions(out=out))[0]), loaded)
+                else:
+                    shutil_rmtree(out)
+
+        # joining a 2-hour movie: the last excerpt's segments over and over, 216,000 frames
+        s, out, units, loaded = last
+        segments = sorted((out / "segments").glob("*.mp4"))
+        pieces = [(p, unit_frames(u)) for p, u in zip(segments, units)]
+        per_excerpt = sum(f for _, f in pieces)
+        reps = max(1, SHOW_FRAMES // per_excerpt)
+        t0, c0 = time.perf_counter(), time.process_time()
+        movie = join_segments(pieces * reps, tmp / "two-hours.mp4", FPS)
+        t_join = time.perf_counter() - t0
+        print(f"join: {len(pieces) * reps} segments, {per_excerpt * reps} frames ({per_excerpt * reps / FPS / 3600:.2f} "
+              f"h) into {movie.stat().st_size / 1e6:.0f} MB in {t_join:.1f} s wall, {time.process_time() - c0:.1f} "
+              f"CPU s; {_load()}")
+        written = sum(p.stat().st_size for sub in ("frames", "holds") for p in (out / sub).iterdir())
+        print(f"bytes written per image (EXR + the holds' PNG previews): "
+              f"{written / (s.stills + s.transition_frames) / 1e6:.2f} MB; movie segments "
+              f"{sum(p.stat().st_size for p in segments) / s.frames / 1e3:.1f} kB per frame")
+        _machinery(args, loaded, tmp / "machinery")
+
+    print("fit, seconds = fixed + per unit x units (least squares over the excerpts):")
+    hours = {}
+    for name, workers in ways:
+        fixed, per = _fit([(u, w) for u, w, _ in runs[workers]])
+        cpu_fixed, cpu_per = _fit([(u, c) for u, _, c in runs[workers]])
+        # the 2-hour show: its units, the fixed cost once, and the join of its movie measured above
+        # (the excerpts' own joins are in their fixed cost already, so the small ones are not counted twice)
+        hours[workers] = (fixed + per * SHOW_UNITS + t_join) / 3600
+        print(f"  {name}: wall {fixed:.1f} s + {per:.2f} s per unit; CPU {cpu_fixed:.1f} s + {cpu_per:.2f} s per unit "
+              f"({cpu_per / 61 * 1000:.0f} ms per image); 2-hour show ({SHOW_UNITS} units + the join): "
+              f"**{hours[workers]:.2f} h** wall at this load")
+    one, many = runs[1][-1], runs[args.workers][-1]
+    fixed1, per1 = _fit([(u, w) for u, w, _ in runs[1]])
+    fixedn, pern = _fit([(u, w) for u, w, _ in runs[args.workers]])
+    print(f"speed-up of {args.workers} workers over the in-process default: {one[1] / many[1]:.2f}x on the "
+          f"{one[0]}-cue excerpt, {hours[1] / hours[args.workers]:.2f}x for the 2-hour show (target 1.7x)")
+    if pern < per1:
+        cross = max(0.0, (fixedn - fixed1) / (per1 - pern))
+        print(f"{args.workers} workers win from about {cross:.1f} units ({cross * 61:.0f} images at "
+              f"{args.width}x{args.height}; showrender's --workers auto: from "
+              f"{AUTO_MIN_IMAGES} images)")
+    else:
+        print(f"{args.workers} workers do not win per unit here ({pern:.2f} s against {per1:.2f} s in one process)")
+    best = min(hours, key=hours.get)
+    print(f"best for the 2-hour show: {'in-process' if best == 1 else f'{best} workers'} "
+          f"({hours[best]:.2f} h at load {os.getloadavg()[0]:.1f}; target under 2 h)")
+
+
+def shutil_rmtree(path: Path) -> None:
+    import shutil
+
+    shutil.rmtree(path, ignore_errors=True)
+
+
 def _noop(task) -> int:
     return task.index
 
 
-def _worker_cpu() -> float:
-    import resource as res
-
-    r = res.getrusage(res.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
-
-
-def _warm(show_file: str) -> float:
-    """On a worker: import what a unit needs and read the show once (the first task's
-    one-off cost, kept out of the figure); returns its seconds."""
-    t0 = time.perf_counter()
-    from showrender.formats.show_yaml import read_show
-    from showrender.pipeline import distributed  # noqa: F401 - the import is the point
-    from showrender.pipeline.show_render import RenderOptions, prepare
-
-    prepare(read_show(Path(show_file)), RenderOptions())
-    return time.perf_counter() - t0
-
-
-def bench_workers(args) -> None:
-    """The scale-out figures (see the module docstring), in one run."""
+def _machinery(args, loaded, out: Path) -> None:
+    """The cost of the machinery: the cluster's start, bytes per task, scheduling per unit."""
     import logging
     import pickle
 
     from distributed import Client, LocalCluster
+    from distributed.protocol import serialize_bytes
 
-    from showrender.formats.show_yaml import read_show
-    from showrender.formats.video import join_segments
     from showrender.pipeline.distributed import UnitTask, make_job
-    from showrender.pipeline.show_render import Movie, Renderer, RenderOptions, plan_chunks, plan_units, \
-        prepare, render_show
+    from showrender.pipeline.show_render import Movie, Renderer, RenderOptions, plan_chunks, plan_units, prepare
 
-    venue = make_venue(args.width, args.height, args.fixtures)
-    show = make_show(venue, args.fixtures, moving=args.moving)
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        show_file = write_project(tmp / "project", venue, show)
-        loaded = read_show(show_file)
-        frames = None
-        print(f"excerpt written to disk: {show_file} ({args.width}x{args.height}, {args.fixtures} fixtures, fog "
-              f"{args.steps} steps, torch.compile {'on' if args.compile else 'off'}); {_load()}")
-
-        def timed(name, opts, cpu):
-            before_load, c0, t0 = _load(), cpu(), time.perf_counter()
-            s = render_show(loaded, opts, echo=lambda line: None)
-            wall, used = time.perf_counter() - t0, cpu() - c0
-            hours = wall * SHOW_FRAMES / s.frames / 3600
-            print(f"{name}: {s.frames} frames ({s.stills + s.transition_frames} images) in {wall:.1f} s wall, "
-                  f"{used:.1f} CPU s; 2-hour show {hours:.2f} h; {before_load} before, {_load()} after")
-            return s, wall
-
-        base = dict(fog_steps=args.steps, progress=False, compile=args.compile, motion_samples=args.motion_samples)
-        process_cpu = time.process_time
-        default_threads = torch.get_num_threads()
-        _, t_default = timed(f"1 process, {default_threads} torch threads (today's default)",
-                             RenderOptions(out=tmp / "r1", workers=1, **base), process_cpu)
-        torch.set_num_threads(1)
-        _, t_one = timed("1 process, 1 torch thread", RenderOptions(out=tmp / "r2", workers=1, **base), process_cpu)
-        torch.set_num_threads(default_threads)
-
-        t0 = time.perf_counter()
-        with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                          silence_logs=logging.ERROR) as cluster, Client(cluster, set_as_default=False) as client:
-            client.run(lambda: __import__("torch").get_num_threads())  # the workers have imported torch
-            t_start = time.perf_counter() - t0
-            print(f"local cluster of {args.workers} workers started (torch imported) in {t_start:.1f} s; {_load()}")
-
-            warm = client.run(_warm, str(show_file))
-            print(f"warm-up on each worker (imports, the show read and prepared once; not in the figures): "
-                  + ", ".join(f"{v:.1f} s" for v in warm.values()))
-            cpu_parts = {}
-
-            def cluster_cpu():
-                workers_cpu, client_cpu = sum(client.run(_worker_cpu).values()), time.process_time()
-                before = cpu_parts.setdefault("before", (workers_cpu, client_cpu))
-                cpu_parts["spent"] = (workers_cpu - before[0], client_cpu - before[1])
-                return workers_cpu + client_cpu
-
-            dist = dict(scheduler=cluster.scheduler_address, **base)
-            s, t_dist = timed(f"{args.workers} one-thread worker processes (each loads the venue once: in the figure)",
-                              RenderOptions(out=tmp / "r3", **dist), cluster_cpu)
-            print(f"  of its CPU seconds: workers {cpu_parts['spent'][0]:.1f} s, this process (client, scheduler, "
-                  f"join, contact sheet) {cpu_parts['spent'][1]:.1f} s")
-            print(f"speed-up: {t_default / t_dist:.2f}x against today's default, {t_one / t_dist:.2f}x against one "
-                  f"process on one thread (target 1.7x against the default)")
-
-            # the machinery: a task's bytes and the per-unit scheduling round trip
-            opts = RenderOptions(out=tmp / "r3", **base)
-            prep = prepare(loaded, opts)
-            units = plan_units(plan_chunks(prep, opts)[0])
-            renderer = Renderer(prep, tmp / "r3", opts)
-            job = make_job(prep, renderer, Movie(prep, tmp / "r3", "h264", 18, False), opts, False)
-            task = UnitTask(job, 0, (units[0][0].start, units[0][-1].stop))
-            from distributed.protocol import serialize_bytes
-
-            print(f"bytes per task: {len(pickle.dumps(task))} pickled ({len(serialize_bytes(task))} as Dask "
-                  f"serialises it), for a unit of {units[0][-1].stop - units[0][0].start} frames")
-            n = 400
-            t0, c0 = time.perf_counter(), time.process_time()
-            client.gather(client.map(_noop, [UnitTask(job, k, task.frames) for k in range(n)], pure=False))
-            per = (time.perf_counter() - t0) / n
-            print(f"scheduling overhead: {per * 1000:.1f} ms per unit ({n} no-op tasks with a unit's description, "
-                  f"client CPU {(time.process_time() - c0) / n * 1000:.1f} ms each); {_load()}")
-            segments = sorted((s.out / "segments").glob("*.mp4"))
-            written = sum(p.stat().st_size for sub in ("frames", "holds") for p in (s.out / sub).iterdir())
-            print(f"bytes written per image (EXR + PNG preview): {written / (s.stills + s.transition_frames) / 1e6:.2f}"
-                  f" MB; movie segments {sum(p.stat().st_size for p in segments) / s.frames / 1e3:.1f} kB per frame")
-
-        # joining a 2-hour movie: this excerpt's segments over and over, 216,000 frames
-        from showrender.pipeline.show_render import unit_frames
-
-        pieces = [(p, unit_frames(u)) for p, u in zip(segments, units)]
-        per_excerpt = sum(f for _, f in pieces)
-        reps = SHOW_FRAMES // per_excerpt
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cluster, Client(cluster, set_as_default=False) as client:
+        client.run(lambda: __import__("torch").get_num_threads())  # the workers have imported torch
+        print(f"local cluster of {args.workers} workers started (torch imported) in {time.perf_counter() - t0:.1f} s; "
+              f"{_load()}")
+        opts = RenderOptions(out=out, fog_steps=args.steps)
+        prep = prepare(loaded, opts)
+        units = plan_units(plan_chunks(prep, opts)[0])
+        renderer = Renderer(prep, out, opts)
+        job = make_job(prep, renderer, Movie(prep, out, "h264", 18, False), opts, False)
+        task = UnitTask(job, 0, (units[0][0].start, units[0][-1].stop))
+        print(f"bytes per task: {len(pickle.dumps(task))} pickled ({len(serialize_bytes(task))} as Dask "
+              f"serialises it), for a unit of {units[0][-1].stop - units[0][0].start} frames")
+        n = 400
         t0, c0 = time.perf_counter(), time.process_time()
-        movie = join_segments(pieces * reps, tmp / "two-hours.mp4", FPS)
-        wall = time.perf_counter() - t0
-        print(f"join: {len(pieces) * reps} segments, {per_excerpt * reps} frames ({per_excerpt * reps / FPS / 3600:.2f} "
-              f"h) into {movie.stat().st_size / 1e6:.0f} MB in {wall:.1f} s wall, {time.process_time() - c0:.1f} "
-              f"CPU s; {_load()}")
+        client.gather(client.map(_noop, [UnitTask(job, k, task.frames) for k in range(n)], pure=False))
+        per = (time.perf_counter() - t0) / n
+        print(f"scheduling overhead: {per * 1000:.1f} ms per unit ({n} no-op tasks with a unit's description, "
+              f"client CPU {(time.process_time() - c0) / n * 1000:.1f} ms each); {_load()}")
 
 
 if __name__ == "__main__":
