@@ -34,6 +34,7 @@ import platform
 
 import torch
 
+from showrender.kernel.fused_surface import cpu_tag
 from showrender.kernel.shadow import FOG_BIAS_M, FOG_BIAS_REL
 
 # Plain C++ (no torch headers): the maths, on raw float32 arrays.
@@ -443,7 +444,10 @@ def _build():
                 # instruction, but half the loop overhead and more work in flight).
                 flags.append("-mprefer-vector-width=256")
             _MODULE = load_inline(
-                name="showrender_fused_fog", cpp_sources=[_BINDING, _source(_KERNEL)], functions=["fog_items"],
+                # -march=native: a build cache shared by machines with other CPUs (a farm's
+                # home directory) keeps one build per kind of CPU (fused_surface.cpu_tag)
+                name=f"showrender_fused_fog_{cpu_tag()}", cpp_sources=[_BINDING, _source(_KERNEL)],
+                functions=["fog_items"],
                 extra_cflags=flags, extra_ldflags=["-fopenmp", "-lm"], verbose=False,
             )
         except Exception as err:  # noqa: BLE001 - any build failure means: march with the torch code

@@ -154,6 +154,28 @@ def test_fused_fog_sum_does_not_depend_on_the_thread_count(fused):
     assert torch.equal(one, two)
 
 
+def test_the_build_is_named_by_the_cpu_it_was_built_for(monkeypatch):
+    """-march=native: the build's name carries the CPU's tag (as the fused surface kernel's),
+    so a build cache shared by machines with other CPUs does not hand one's build to another."""
+    import torch.utils.cpp_extension as extension
+
+    from showrender.kernel import fused_fog
+    from showrender.kernel.fused_surface import cpu_tag
+
+    names = []
+
+    def fake_load_inline(name, **kwargs):
+        names.append(name)
+        raise RuntimeError("not built in this test")
+
+    monkeypatch.setattr(extension, "load_inline", fake_load_inline)
+    monkeypatch.setattr(fused_fog, "_MODULE", None)
+    monkeypatch.setattr(fused_fog, "_PROBLEM", None)
+    monkeypatch.delenv("SHOWRENDER_NO_FUSED_FOG", raising=False)
+    assert fused_fog.fused_fog_problem() == "RuntimeError: not built in this test"
+    assert names == [f"showrender_fused_fog_{cpu_tag()}"]
+
+
 def test_without_the_kernel_the_compiled_path_is_the_torch_code(monkeypatch):
     """SHOWRENDER_NO_FUSED_FOG (or a failed build) falls back to the torch march, same pixels."""
     monkeypatch.setenv("SHOWRENDER_NO_FUSED_FOG", "1")
