@@ -29,6 +29,7 @@ of the torch code each part follows.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import platform
 
@@ -358,69 +359,33 @@ void fog_items_raw(
     }
 }
 
-#define SHOWRENDER_FOG_TYPES(T) \
-    int64_t, int64_t, int64_t, int64_t, int64_t, int64_t, int64_t, int64_t, const int64_t*, const int64_t*, \
-    const int64_t*, const float*, const float*, const float*, const float*, const float*, const float*, \
-    const float*, const float*, const float*, const float*, const float*, const float*, const int64_t*, \
-    const float*, const float*, const float*, const float*, const T*, const int64_t*, const int64_t*, float*, int
-template void fog_items_raw<float>(SHOWRENDER_FOG_TYPES(float));
-template void fog_items_raw<uint16_t>(SHOWRENDER_FOG_TYPES(uint16_t));
 """
 
 _BINDING = r"""
-#include <torch/extension.h>
-
-template <typename Texel>
-void fog_items_raw(
+// The C entry point, on raw addresses (torch tensors' data_ptr(), checked by fused_fog_add).
+// No torch or pybind11 headers: a fresh machine builds this in seconds, not minutes; called
+// through ctypes, which releases the GIL while it runs (the render's writer threads go on).
+extern "C" void showrender_fog(
     int64_t items, int64_t size, int64_t kmax, int64_t gsize, int64_t channels, int64_t lights, int64_t steps,
     int64_t tiles, const int64_t* lk, const int64_t* li, const int64_t* ti, const float* vd, const float* tm,
     const float* jt, const float* cam, const float* lp, const float* pi, const float* fr, const float* hf,
     const float* ch, const float* th, const float* isw, const float* col, const int64_t* gb, const float* gi,
-    const float* st, const float* ss, const float* an, const Texel* texels, const int64_t* map_offset,
-    const int64_t* map_rows, float* o, int threads);
-
-// Adds the fog of items (sorted by (look, tile)) into out (N * Nt, S, 3); every tensor
-// contiguous, float32 or int64, the maps float32 or float16 (see fused_fog_add).
-void fog_items(
-    torch::Tensor look, torch::Tensor light, torch::Tensor tile, torch::Tensor view_dirs, torch::Tensor t_max,
-    torch::Tensor jitter, torch::Tensor camera_pos, torch::Tensor light_pos, torch::Tensor pass_intensity,
-    torch::Tensor frame, torch::Tensor half, torch::Tensor cos_half, torch::Tensor tan_half,
-    torch::Tensor inv_soft_width, torch::Tensor rgb, torch::Tensor gobo, torch::Tensor gobos,
-    torch::Tensor sigma_t, torch::Tensor sigma_s, torch::Tensor anisotropy, torch::Tensor texels,
-    torch::Tensor map_offset, torch::Tensor map_rows, torch::Tensor out, int64_t lights, int64_t steps,
-    int64_t threads) {
-    TORCH_CHECK(view_dirs.size(1) <= 1024, "tiles of at most 1024 pixels");
-    TORCH_CHECK(out.is_contiguous() && out.scalar_type() == torch::kFloat && out.size(1) == view_dirs.size(1),
-                "out must be a contiguous float32 (N * Nt, S, 3)");
-    const int64_t tiles = view_dirs.size(0);
-    TORCH_CHECK(out.size(0) % tiles == 0, "out's first axis must be looks x tiles");
-    const bool half_maps = texels.numel() > 0 && texels.scalar_type() == torch::kHalf;
-    if (texels.numel() > 0) {
-        TORCH_CHECK(half_maps || texels.scalar_type() == torch::kFloat, "maps must be float16 or float32");
-        TORCH_CHECK(!half_maps || reinterpret_cast<uintptr_t>(texels.data_ptr()) % 4 == 0,
-                    "float16 maps must start on a 4-byte boundary");
-        const int64_t max_rows = map_rows.max().item<int64_t>();
-        TORCH_CHECK(2 * max_rows * max_rows < (int64_t(1) << 31), "a distance map of 2^31 texels or more");
-    }
-    const int64_t items = look.size(0), size = view_dirs.size(1), kmax = jitter.size(2);
-    const int64_t gsize = gobos.size(1), channels = gobos.size(3);
-#define SHOWRENDER_FOG_ARGS(TEXELS) \
-    items, size, kmax, gsize, channels, lights, steps, tiles, look.data_ptr<int64_t>(), \
-    light.data_ptr<int64_t>(), tile.data_ptr<int64_t>(), view_dirs.data_ptr<float>(), t_max.data_ptr<float>(), \
-    jitter.data_ptr<float>(), camera_pos.data_ptr<float>(), light_pos.data_ptr<float>(), \
-    pass_intensity.data_ptr<float>(), frame.data_ptr<float>(), half.data_ptr<float>(), \
-    cos_half.data_ptr<float>(), tan_half.data_ptr<float>(), inv_soft_width.data_ptr<float>(), \
-    rgb.data_ptr<float>(), gobo.data_ptr<int64_t>(), gobos.data_ptr<float>(), sigma_t.data_ptr<float>(), \
-    sigma_s.data_ptr<float>(), anisotropy.data_ptr<float>(), TEXELS, map_offset.data_ptr<int64_t>(), \
-    map_rows.data_ptr<int64_t>(), out.data_ptr<float>(), static_cast<int>(threads)
+    const float* st, const float* ss, const float* an, const void* texels, int half_maps,
+    const int64_t* map_offset, const int64_t* map_rows, float* o, int threads) {
     if (half_maps)
-        fog_items_raw<uint16_t>(SHOWRENDER_FOG_ARGS(reinterpret_cast<const uint16_t*>(texels.data_ptr<at::Half>())));
+        fog_items_raw(items, size, kmax, gsize, channels, lights, steps, tiles, lk, li, ti, vd, tm, jt, cam, lp, pi,
+                      fr, hf, ch, th, isw, col, gb, gi, st, ss, an, static_cast<const uint16_t*>(texels),
+                      map_offset, map_rows, o, threads);
     else
-        fog_items_raw<float>(SHOWRENDER_FOG_ARGS(texels.numel() ? texels.data_ptr<float>() : nullptr));
-#undef SHOWRENDER_FOG_ARGS
+        fog_items_raw(items, size, kmax, gsize, channels, lights, steps, tiles, lk, li, ti, vd, tm, jt, cam, lp, pi,
+                      fr, hf, ch, th, isw, col, gb, gi, st, ss, an, static_cast<const float*>(texels),
+                      map_offset, map_rows, o, threads);
 }
 """
 
+# showrender_fog's arguments in order: sizes and flags as C integers, arrays as addresses.
+_I64, _PTR, _INT = ctypes.c_int64, ctypes.c_void_p, ctypes.c_int
+_ARGTYPES = [_I64] * 8 + [_PTR] * 21 + [_INT] + [_PTR] * 3 + [_INT]
 _MODULE = None
 _PROBLEM: str | None = None
 
@@ -431,7 +396,7 @@ def _source(text: str) -> str:
 
 
 def _build():
-    """The compiled module, built on first use (a minute or more once per machine)."""
+    """The compiled entry point, built on first use (once per machine, some seconds)."""
     global _MODULE, _PROBLEM
     if _MODULE is None and _PROBLEM is None:
         from torch.utils.cpp_extension import load_inline
@@ -443,13 +408,17 @@ def _build():
                 # 128-bit ones, which measured 12 % slower here (two 128-bit halves per
                 # instruction, but half the loop overhead and more work in flight).
                 flags.append("-mprefer-vector-width=256")
-            _MODULE = load_inline(
+            path = load_inline(
                 # -march=native: a build cache shared by machines with other CPUs (a farm's
                 # home directory) keeps one build per kind of CPU (fused_surface.cpu_tag)
-                name=f"showrender_fused_fog_{cpu_tag()}", cpp_sources=[_BINDING, _source(_KERNEL)],
-                functions=["fog_items"],
+                name=f"showrender_fused_fog_{cpu_tag()}", cpp_sources=[_source(_KERNEL), _BINDING],
+                no_implicit_headers=True, is_python_module=False,
                 extra_cflags=flags, extra_ldflags=["-fopenmp", "-lm"], verbose=False,
             )
+            entry = ctypes.CDLL(path).showrender_fog
+            entry.argtypes = _ARGTYPES
+            entry.restype = None
+            _MODULE = entry
         except Exception as err:  # noqa: BLE001 - any build failure means: march with the torch code
             text = [line for line in str(err).strip().splitlines() if line.strip()]
             _PROBLEM = f"{type(err).__name__}: {text[-1] if text else 'no reason given'}"
@@ -478,27 +447,61 @@ def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, step
         raise RuntimeError(f"the fused fog kernel is not available: {_PROBLEM}")
     if items.shape[0] == 0:
         return
-    tiles = scene.hit.shape[0]
+    tiles, size = scene.hit.shape
     items = items[torch.argsort(items[:, 0] * tiles + items[:, 2], stable=True)]
-    look, light, tile = (x.contiguous() for x in items.unbind(1))
-    f32 = lambda x: x.contiguous().float()  # noqa: E731 - no copy for what is already so
+    f32 = lambda x: x.detach().contiguous().float()  # noqa: E731 - no copy for what is already so
+    long = lambda x: x.detach().contiguous().long()  # noqa: E731
+    lights_all = scene.light_pos.shape[0]
     texels = getattr(scene, "shadow_texels", None)
     if texels is None:
         texels = torch.zeros(0)
-        offset = rows = torch.zeros(scene.light_pos.shape[0], dtype=torch.long)
+        offset = rows = torch.zeros(lights_all, dtype=torch.long)
     else:
-        offset, rows = scene.shadow_offset.contiguous(), scene.shadow_rows.contiguous()
+        offset, rows = long(scene.shadow_offset), long(scene.shadow_rows)
+        texels = texels.detach()
         if texels.dtype not in (torch.float16, torch.float32):
             texels = texels.float()
         texels = texels.contiguous()
         if texels.data_ptr() % 4:  # a view at an odd half: the kernel reads halves in aligned pairs
             texels = texels.clone()
-    module.fog_items(
-        look, light, tile,
-        f32(scene.view_dirs), f32(scene.t_max), f32(scene.jitter),
-        f32(scene.camera_pos), f32(scene.light_pos), f32(scene.pass_intensity),
-        f32(flat["frame"]), f32(flat["half"]), f32(flat["cos"]), f32(flat["tan"]), f32(flat["isw"]),
-        f32(flat["rgb"]), flat["gobo"].contiguous(), f32(scene.gobos),
-        f32(fog.sigma_t), f32(fog.sigma_s), f32(fog.anisotropy), texels, offset, rows, out,
-        int(lights), int(steps), torch.get_num_threads(),
+    # Every tensor the kernel reads, kept alive (and contiguous) for the call.
+    k = dict(
+        look=long(items[:, 0]), light=long(items[:, 1]), tile=long(items[:, 2]), view=f32(scene.view_dirs),
+        t_max=f32(scene.t_max), jitter=f32(scene.jitter), camera=f32(scene.camera_pos),
+        light_pos=f32(scene.light_pos), intensity=f32(scene.pass_intensity), frame=f32(flat["frame"]),
+        half=f32(flat["half"]), cos=f32(flat["cos"]), tan=f32(flat["tan"]), isw=f32(flat["isw"]),
+        rgb=f32(flat["rgb"]), gobo=long(flat["gobo"]), gobos=f32(scene.gobos), sigma_t=f32(fog.sigma_t),
+        sigma_s=f32(fog.sigma_s), anisotropy=f32(fog.anisotropy), offset=offset, rows=rows,
+    )
+    # What the kernel trusts (it reads raw addresses): shapes, index ranges, map extents.
+    looks = k["sigma_t"].shape[0]
+    if size > 1024 or k["view"].shape != (tiles, size, 3) or k["t_max"].shape != (tiles, size) \
+            or k["jitter"].shape[:2] != (tiles, size) or k["jitter"].shape[2] < steps:
+        raise ValueError(f"tiles of at most 1024 pixels with rays, lengths and {steps} jitters expected")
+    if not (out.is_contiguous() and out.dtype == torch.float32 and out.shape == (looks * tiles, size, 3)):
+        raise ValueError(f"out must be a contiguous float32 ({looks * tiles}, {size}, 3), "
+                         f"found {out.dtype} {tuple(out.shape)}")
+    if k["frame"].shape != (looks * lights, 3, 3) or k["gobos"].ndim != 4 or k["light_pos"].shape[0] < lights:
+        raise ValueError(f"beams for {looks} x {lights} and gobos (G, Sg, Sg, C) expected")
+    if int(items.min()) < 0 or int(k["look"].max()) >= looks or int(k["light"].max()) >= lights \
+            or int(k["tile"].max()) >= tiles:
+        raise ValueError(f"items outside {looks} looks x {lights} lights x {tiles} tiles")
+    if int(k["gobo"][k["look"] * lights + k["light"]].max()) >= k["gobos"].shape[0]:
+        raise ValueError("a gobo index past the gobo stack")
+    if texels.numel():
+        used = rows[:lights] > 0
+        if bool(used.any()):
+            start = offset[:lights][used]
+            if int((start + 2 * rows[:lights][used] ** 2).max()) > texels.numel() or int(start.min()) < 0 \
+                    or (texels.dtype == torch.float16 and bool((start % 2).any())):
+                raise ValueError("a distance map outside the texel buffer, or a float16 one at an odd offset")
+        if int((2 * rows * rows).max()) >= 1 << 31:
+            raise ValueError("a distance map of 2^31 texels or more")
+    module(
+        items.shape[0], size, k["jitter"].shape[2], k["gobos"].shape[1], k["gobos"].shape[3], int(lights),
+        int(steps), tiles, *(k[name].data_ptr() for name in (
+            "look", "light", "tile", "view", "t_max", "jitter", "camera", "light_pos", "intensity", "frame",
+            "half", "cos", "tan", "isw", "rgb", "gobo", "gobos", "sigma_t", "sigma_s", "anisotropy")),
+        texels.data_ptr() if texels.numel() else None, texels.dtype == torch.float16,
+        offset.data_ptr(), rows.data_ptr(), out.data_ptr(), torch.get_num_threads(),
     )

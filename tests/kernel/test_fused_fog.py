@@ -154,6 +154,32 @@ def test_fused_fog_sum_does_not_depend_on_the_thread_count(fused):
     assert torch.equal(one, two)
 
 
+def test_bad_arguments_are_refused_not_read_out_of_bounds(fused):
+    """The kernel reads raw addresses (through ctypes): what it trusts is checked first."""
+    from showrender.kernel.fused_fog import fused_fog_add
+    from showrender.kernel.relight import _flat_beams, fog_items
+
+    scene, grey, _ = _scene(maps=[torch.full((16, 32), 2.0).half(), None, None])
+    scene.gobos = grey
+    beams = _beams(scene, True)
+    flat, items = _flat_beams(beams), fog_items(scene, beams)
+    tiles, size = scene.hit.shape
+    out = torch.zeros((2 * tiles, size, 3))
+    fused_fog_add(scene, flat, FOG, items, 3, 8, out)  # as given: fine
+    assert float(out.sum()) > 0
+    bad_tile = items.clone()
+    bad_tile[0, 2] = tiles
+    with pytest.raises(ValueError, match="items outside"):
+        fused_fog_add(scene, flat, FOG, bad_tile, 3, 8, out)
+    with pytest.raises(ValueError, match="out must be"):
+        fused_fog_add(scene, flat, FOG, items, 3, 8, out[:tiles])
+    with pytest.raises(ValueError, match="jitters"):
+        fused_fog_add(scene, flat, FOG, items, 3, 9, out)
+    scene.shadow_offset = scene.shadow_offset + 2  # the map would end past the buffer
+    with pytest.raises(ValueError, match="outside the texel buffer"):
+        fused_fog_add(scene, flat, FOG, items, 3, 8, out)
+
+
 def test_the_build_is_named_by_the_cpu_it_was_built_for(monkeypatch):
     """-march=native: the build's name carries the CPU's tag (as the fused surface kernel's),
     so a build cache shared by machines with other CPUs does not hand one's build to another."""
