@@ -10,7 +10,7 @@ cross the beam gathered into one array per quantity, then the K jittered
 steps one after the other with those rays side by side in the lanes (the
 gobo's bilinear and the distance map's 2x2 lookups as gathers), scaled and
 added straight into the image. Open beams skip the gobo, lights without a
-map the lookup (four template variants).
+map the lookup, grey gobos fetch one channel (six template variants).
 
 The transcendental functions (acos, atan2, exp) are branch-free polynomials
 written here (Cephes' single-precision ones, errors of a few 1e-7), so that
