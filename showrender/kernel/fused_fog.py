@@ -35,7 +35,7 @@ import platform
 
 import torch
 
-from showrender.kernel.fused_surface import cpu_tag
+from showrender.kernel.fused_surface import build_name
 from showrender.kernel.shadow import FOG_BIAS_M, FOG_BIAS_REL
 
 # Plain C++ (no torch headers): the maths, on raw float32 arrays.
@@ -408,10 +408,11 @@ def _build():
                 # 128-bit ones, which measured 12 % slower here (two 128-bit halves per
                 # instruction, but half the loop overhead and more work in flight).
                 flags.append("-mprefer-vector-width=256")
+            sources = [_source(_KERNEL), _BINDING]
             path = load_inline(
                 # -march=native: a build cache shared by machines with other CPUs (a farm's
-                # home directory) keeps one build per kind of CPU (fused_surface.cpu_tag)
-                name=f"showrender_fused_fog_{cpu_tag()}", cpp_sources=[_source(_KERNEL), _BINDING],
+                # home directory) keeps one build per kind of CPU and version of the sources
+                name=build_name("showrender_fused_fog", sources), cpp_sources=sources,
                 no_implicit_headers=True, is_python_module=False,
                 extra_cflags=flags, extra_ldflags=["-fopenmp", "-lm"], verbose=False,
             )

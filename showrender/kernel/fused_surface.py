@@ -314,6 +314,16 @@ def cpu_tag(cpuinfo: str | None = None) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:8]
 
 
+def build_name(base: str, sources: list[str]) -> str:
+    """The extension's name in torch's build cache: ``base``, the :func:`cpu_tag` and 8 hex
+    digits of the C++ sources. torch keeps one build folder per name and rebuilds it when the
+    sources change; two versions of showrender sharing a cache (a render farm's home, an
+    upgrade while a render runs) would otherwise rebuild that one folder in turn and one
+    could load the other's library, whose arguments differ."""
+    digest = hashlib.sha1("\0".join(sources).encode()).hexdigest()[:8]
+    return f"{base}_{cpu_tag()}_{digest}"
+
+
 def _build():
     """The compiled library, built on first use (once per machine, some seconds; see docs/rendering.md)."""
     global _MODULE, _PROBLEM
@@ -322,7 +332,7 @@ def _build():
 
         try:
             path = load_inline(
-                name=f"showrender_fused_surface_{cpu_tag()}", cpp_sources=[_KERNEL, _BINDING],
+                name=build_name("showrender_fused_surface", [_KERNEL, _BINDING]), cpp_sources=[_KERNEL, _BINDING],
                 no_implicit_headers=True,
                 is_python_module=False, extra_cflags=["-O3", "-fopenmp", "-march=native", "-ffast-math"],
                 extra_ldflags=["-fopenmp", "-lmvec", "-lm"], verbose=False,

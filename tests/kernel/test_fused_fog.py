@@ -199,7 +199,12 @@ def test_the_build_is_named_by_the_cpu_it_was_built_for(monkeypatch):
     monkeypatch.setattr(fused_fog, "_PROBLEM", None)
     monkeypatch.delenv("SHOWRENDER_NO_FUSED_FOG", raising=False)
     assert fused_fog.fused_fog_problem() == "RuntimeError: not built in this test"
-    assert names == [f"showrender_fused_fog_{cpu_tag()}"]
+    assert len(names) == 1 and names[0].startswith(f"showrender_fused_fog_{cpu_tag()}_")
+    # and the sources' digest: another version of the kernel never shares the build folder
+    monkeypatch.setattr(fused_fog, "_PROBLEM", None)
+    monkeypatch.setattr(fused_fog, "_KERNEL", fused_fog._KERNEL + "\n// another version\n")
+    fused_fog.fused_fog_problem()
+    assert names[1].startswith(f"showrender_fused_fog_{cpu_tag()}_") and names[1] != names[0]
 
 
 def test_without_the_kernel_the_compiled_path_is_the_torch_code(monkeypatch):
