@@ -48,8 +48,8 @@ from showrender.errors import ShowrenderError
 from showrender.pipeline.playback import TimelineSampler, open_timeline
 from showrender.pipeline.provenance import file_stamp, venue_stamp
 from showrender.pipeline.show_render import (
-    Chunk, Movie, Prepared, Progress, Renderer, RenderOptions, UnitResult, plan_chunks, plan_units, prepare,
-    progress_where, render_unit, unit_frames, unit_images,
+    Chunk, Movie, Prepared, Progress, Renderer, RenderOptions, UnitResult, keep_freed_memory, plan_chunks,
+    plan_units, prepare, progress_where, render_unit, unit_frames, unit_images,
 )
 
 TOPIC = "showrender-progress"
@@ -85,40 +85,6 @@ class UnitTask:
 
 # ---- the worker side ------------------------------------------------------------
 
-# glibc's mallopt parameters (malloc.h): above M_MMAP_THRESHOLD bytes a block is its own
-# mmap; free memory at the heap's top beyond M_TRIM_THRESHOLD goes back to the kernel.
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-# glibc's own ceiling for its self-tuning mmap threshold on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX),
-# where a process that frees frame-sized blocks ends up, and its trim threshold (twice that)
-_MMAP_THRESHOLD = 32 * 2**20
-_TRIM_THRESHOLD = 2 * _MMAP_THRESHOLD
-
-
-def keep_freed_memory() -> bool:
-    """Let this worker process's malloc reuse freed frame-sized blocks as a plain process does;
-    True when the setting was changed.
-
-    A Dask nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536`` (Dask's
-    ``distributed.nanny.pre-spawn-environ``, so that freed memory shows as freed). Setting any
-    of glibc's thresholds turns off its self-tuning mmap threshold, which leaves it at 128 kB:
-    every temporary of the kernel (megabytes: a frame, a tile of fog samples) is then a fresh
-    mmap, page-faulted in and unmapped on free. Measured on two units of the benchmark show at
-    640x360 (``bench/bench_show.py``'s excerpt, one process): 0.9 s of system time without the
-    variable, 7.1 s with it, a unit 7 -> 10 CPU s (about 40 %). This puts the thresholds where glibc's
-    self-tuning takes a process that frees such blocks (32 MB, trim at 64 MB). It does nothing
-    where the variable is not set (glibc tunes itself there) or the C library is not glibc."""
-    if "MALLOC_TRIM_THRESHOLD_" not in os.environ or "MALLOC_MMAP_THRESHOLD_" in os.environ:
-        return False  # the user's own mmap threshold is theirs to keep
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL("libc.so.6")
-        return bool(libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)) \
-            and bool(libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))
-    except (OSError, AttributeError):  # not glibc: its malloc has its own rules
-        return False
-
-
 class _Context:
     """A worker's loaded show: prepared venue and rig, the units, the renderer."""
 
@@ -128,7 +94,7 @@ class _Context:
         from showrender.formats.show_yaml import read_show
 
         torch.set_num_threads(1)  # one process per core; intra-op threads only fight each other
-        keep_freed_memory()  # before the venue's and the kernel's first large blocks
+        keep_freed_memory()  # before the venue's and the kernel's first large blocks (Dask's nanny trims)
         # the client has read this same file (same stamp) with the user's --allow-outside
         show = read_show(Path(job.show), allow_outside=True)
         self.prep: Prepared = prepare(show, job.opts)

@@ -1076,6 +1076,41 @@ def choose_workers(opts: RenderOptions, images: int) -> int:
     return cores if cores > 1 and images >= AUTO_MIN_IMAGES else 1
 
 
+# glibc's mallopt parameters (malloc.h): a block above M_MMAP_THRESHOLD bytes is its own mmap,
+# and free memory at the heap's top beyond M_TRIM_THRESHOLD goes back to the kernel.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+# The kernel's temporaries at 1280x720 reach a few hundred MB: below this they are reused.
+MMAP_THRESHOLD = 512 * 2**20
+TRIM_THRESHOLD = 2 * MMAP_THRESHOLD
+
+
+def keep_freed_memory() -> bool:
+    """Let this process's malloc reuse the render's freed large blocks instead of mapping fresh
+    zeroed pages for each one; True when the setting was made. Once per render process (this
+    one for ``--workers 1``, each Dask worker), before its first unit; it stays for the process.
+
+    glibc maps every block above its mmap threshold on its own and unmaps it on free; its
+    self-tuning raises the threshold to at most 32 MB, and setting any threshold (a Dask
+    nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``) leaves it at 128 kB. The
+    kernel's frame-sized and larger temporaries were then page-faulted in anew for every
+    frame. Measured (``bench/bench_show.py``'s excerpt, one process, load 3-6): at 640x360 the
+    Dask variable made a unit 7 -> 10 CPU s (system time 0.9 -> 7.1 s for two units); at
+    1280x720, without it, a unit 24.3 CPU s with 4.1 million page faults for two units, with
+    this setting 21.5 CPU s and 0.3 million, peak resident memory 2.0 -> 2.4 GB. The threshold
+    is MMAP_THRESHOLD (512 MB), freed memory kept up to TRIM_THRESHOLD. Nothing is done where
+    the user set ``MALLOC_MMAP_THRESHOLD_`` (theirs to keep) or the C library is not glibc."""
+    if "MALLOC_MMAP_THRESHOLD_" in os.environ or not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        return bool(libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)) \
+            and bool(libc.mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+    except (OSError, AttributeError):  # not glibc: its malloc has its own rules
+        return False
+
+
 def render_unit(renderer: Renderer, movie: Movie | None, unit: list[Chunk], fingerprint: str,
                 on_image: Callable[[Chunk, int], None] | None) -> tuple[int, int]:
     """Render one unit and its movie segment (closed when the unit is complete, removed
@@ -1098,6 +1133,7 @@ def render_here(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]
     """Render units ``mine`` in this process, one after another (``--workers 1``):
     fingerprints in one pass forward in time, then each unit's status (``--resume``),
     render or reuse, and its movie segment. ``progress(done_frames)`` makes the bar."""
+    keep_freed_memory()
     prints = renderer.fingerprints([units[k] for k in mine])
     status = [renderer.status(units[k], f) if opts.resume else "render" for k, f in zip(mine, prints)]
     bar = progress(sum(unit_frames(units[k]) for k, st in zip(mine, status) if st == "complete"))

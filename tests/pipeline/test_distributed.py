@@ -132,9 +132,10 @@ def test_two_workers_write_the_same_bytes_and_the_same_movie(cluster, project, r
     assert not list(s.out.rglob(".*tmp*"))
 
 
-def fresh_page_faults(mb: int = 16, times: int = 20) -> int:
-    """On a worker: minor page faults while a frame-sized torch tensor is made and freed
-    ``times`` times (``mb`` MB is 256 pages per MB when each one is a fresh mmap)."""
+def fresh_page_faults(mb: int = 100, times: int = 20) -> int:
+    """Minor page faults while a torch tensor of ``mb`` MB (the size of the kernel's larger
+    temporaries at 1280x720) is made and freed ``times`` times: 256 per MB each time when
+    every block is a fresh mmap."""
     import resource
 
     import torch
@@ -146,10 +147,13 @@ def fresh_page_faults(mb: int = 16, times: int = 20) -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
 
 
-def test_a_worker_reuses_freed_frame_buffers_as_one_process_does(cluster, project, tmp_path):
+PAGES = 100 * 2**20 // 4096
+
+
+def test_a_worker_reuses_freed_large_blocks(cluster, project, tmp_path):
     """Dask's nanny sets MALLOC_TRIM_THRESHOLD_ for its workers, which made every
     frame-sized temporary a fresh mmap (40 % more CPU per unit, docs/show.md); a worker
-    that has rendered keeps freed blocks for the next one."""
+    that has rendered keeps freed blocks, large ones too, for the next one."""
     from distributed import Client
 
     with Client(cluster, set_as_default=False) as client:
@@ -157,8 +161,14 @@ def test_a_worker_reuses_freed_frame_buffers_as_one_process_does(cluster, projec
         assert all(v == "65536" for v in client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values())
         render(project, tmp_path / "out", scheduler=cluster.scheduler_address)
         faults = client.run(fresh_page_faults)
-    pages = 16 * 2**20 // 4096
-    assert all(n < 5 * pages for n in faults.values()), faults   # fresh pages for at most ~1 in 4 of the 20
+    assert all(n < 5 * PAGES for n in faults.values()), faults   # fresh pages for at most ~1 in 4 of the 20
+
+
+def test_one_process_reuses_freed_large_blocks_after_a_render(project, tmp_path, one_thread):
+    """glibc's own tuning stops at 32 MB: above it each block was mapped anew (4.1 million page
+    faults for two units of the benchmark show at 1280x720, 12 % of their CPU)."""
+    render(project, tmp_path / "out", workers=1)
+    assert fresh_page_faults() < 5 * PAGES
 
 
 def test_a_worker_killed_mid_render_has_its_units_rerun_with_the_same_bytes(cluster, tmp_path, one_thread):
