@@ -386,7 +386,8 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
     time there is at least the larger of them and at least half their sum."""
     import os
 
-    from showrender.pipeline.show_render import Chunk, Movie, Prepared, Renderer, RenderOptions, plan_units
+    from showrender.pipeline.show_render import Chunk, Movie, Prepared, Renderer, RenderOptions, keep_freed_memory, \
+        plan_units
 
     width, height = size
     venue = make_venue(width, height, 24)
@@ -407,6 +408,7 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
         note = renderer.choose_march(images * SHOW_FRAMES // dmx.frame_count)
         if note:
             print(f"warning: {note}")
+        keep_freed_memory()  # as render_show's units run
         c0, w0, t0 = time.process_time(), time.perf_counter(), time.thread_time()
         for unit in units:  # each unit its movie segment, joined at the end, as render_show does
             segment = movie.segment(unit, "")
@@ -688,7 +690,7 @@ def bench_workers(args) -> None:
     """
     from showrender.formats.show_yaml import read_show
     from showrender.formats.video import join_segments
-    from showrender.pipeline.show_render import AUTO_MIN_IMAGES, RenderOptions, plan_chunks, plan_units, prepare, \
+    from showrender.pipeline.show_render import AUTO_MIN_MEGAPIXELS, RenderOptions, plan_chunks, plan_units, prepare, \
         render_show, unit_frames
 
     lengths = sorted({int(c) for c in args.cues.split(",")})
@@ -767,9 +769,10 @@ def bench_workers(args) -> None:
           f"{one[0]}-cue excerpt, {hours[1] / hours[args.workers]:.2f}x for the 2-hour show (target 1.7x)")
     if pern < per1:
         cross = max(0.0, (fixedn - fixed1) / (per1 - pern))
+        mp = args.width * args.height / 1e6
         print(f"{args.workers} workers win from about {cross:.1f} units ({cross * 61:.0f} images at "
-              f"{args.width}x{args.height}; showrender's --workers auto: from "
-              f"{AUTO_MIN_IMAGES} images)")
+              f"{args.width}x{args.height}, {cross * 61 * mp:.0f} image-megapixels; showrender's --workers auto: "
+              f"from {AUTO_MIN_MEGAPIXELS:g} image-megapixels, {AUTO_MIN_MEGAPIXELS / mp:.0f} images here)")
     else:
         print(f"{args.workers} workers do not win per unit here ({pern:.2f} s against {per1:.2f} s in one process)")
     best = min(hours, key=hours.get)

@@ -1036,9 +1036,15 @@ class UnitResult:
     warnings: tuple[str, ...] = ()
 
 
-# Below this many images a local cluster's start (worker processes importing torch,
-# each loading the venue) costs more than the second core saves (docs/show.md).
-AUTO_MIN_IMAGES = 500
+# --workers auto: a local cluster from this much work, in images x megapixels (a render's
+# images times its width x height / 1e6), and from one unit per worker. Below it the
+# cluster's start (worker processes importing torch, each loading the venue: 14-24 s of
+# wall at load 3-4 here, 8-15 CPU s) costs more than the second core saves. Measured with
+# bench/bench_show.py --workers 2 (docs/show.md, scale-out figures): 2 workers win from 3
+# units (182 images, 168 image-megapixels) at 1280x720 and from 18 units (1,106 images,
+# 255) at 640x360; per unit they save about the same share of a unit's cost, so the
+# start is paid back after about this much work whatever the size.
+AUTO_MIN_MEGAPIXELS = 250.0
 
 
 def parse_part(text: str) -> tuple[int, int]:
@@ -1062,9 +1068,11 @@ def part_units(count: int, part: tuple[int, int] | None) -> list[int]:
     return list(range(i - 1, count, n))
 
 
-def choose_workers(opts: RenderOptions, images: int) -> int:
-    """Worker processes for a local render: ``opts.workers``, or by default one per core
-    from AUTO_MIN_IMAGES images (one, in this process, for less or on one core)."""
+def choose_workers(opts: RenderOptions, images: int, pixels: int, units: int) -> int:
+    """Worker processes for a local render: ``opts.workers``, or by default (``--workers
+    auto``) one per core for a render of ``images`` images of ``pixels`` pixels each in
+    ``units`` units, from AUTO_MIN_MEGAPIXELS of work and at least one unit per core; one
+    (this process) for less, or on one core."""
     if opts.workers is not None:
         if opts.workers < 1:
             raise ShowrenderError(f"--workers {opts.workers}: expected 1 or more")
@@ -1073,7 +1081,8 @@ def choose_workers(opts: RenderOptions, images: int) -> int:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:
         cores = os.cpu_count() or 1
-    return cores if cores > 1 and images >= AUTO_MIN_IMAGES else 1
+    work = images * pixels / 1e6
+    return cores if cores > 1 and units >= cores and work >= AUTO_MIN_MEGAPIXELS else 1
 
 
 # glibc's mallopt parameters (malloc.h): a block above M_MMAP_THRESHOLD bytes is its own mmap,
@@ -1227,7 +1236,8 @@ def _render_locked(prep: Prepared, opts: RenderOptions, out: Path, chunks: list[
     units = plan_units(chunks)
     mine = part_units(len(units), opts.part)
     all_images = sum(unit_images(u) for u in units)
-    workers = 1 if opts.assemble or opts.scheduler else choose_workers(opts, sum(unit_images(units[k]) for k in mine))
+    workers = 1 if opts.assemble or opts.scheduler else choose_workers(
+        opts, sum(unit_images(units[k]) for k in mine), prep.venue.width * prep.venue.height, len(mine))
     here = opts.assemble or (workers == 1 and not opts.scheduler)
     if here:
         note = renderer.choose_march(all_images)

@@ -283,6 +283,24 @@ def test_progress_counts_every_workers_frames_in_one_bar(cluster, project, tmp_p
     assert lines[-1].startswith("test: 60/60 frames (100.0 %)") and "frames/s" in lines[-1]
 
 
+@pytest.mark.parametrize("images, size, units, cores, expected", [
+    (246, (960, 540), 6, 2, 1),          # the demo show: 127 image-megapixels, in this process
+    (300, (1280, 720), 5, 2, 2),         # 276 image-megapixels at the benchmark's size: 2 workers
+    (300, (640, 360), 5, 2, 1),          # the same images at a quarter of the pixels: not worth a cluster
+    (1200, (640, 360), 20, 2, 2),        # 276 image-megapixels again
+    (5000, (1920, 1080), 1, 2, 1),       # one unit cannot be shared
+    (87_840, (1280, 720), 1440, 1, 1),   # one core: no cluster
+    (87_840, (1280, 720), 1440, 16, 16),
+])
+def test_workers_auto_starts_a_cluster_from_the_measured_work(monkeypatch, images, size, units, cores, expected):
+    from showrender.pipeline import show_render
+
+    monkeypatch.setattr(show_render.os, "sched_getaffinity", lambda pid: set(range(cores)))
+    opts = RenderOptions(workers=None)
+    assert show_render.choose_workers(opts, images, size[0] * size[1], units) == expected
+    assert show_render.choose_workers(RenderOptions(workers=3), images, size[0] * size[1], units) == 3
+
+
 def test_a_task_is_a_small_description(project, tmp_path):
     from showrender.pipeline.distributed import UnitTask, make_job
     from showrender.pipeline.show_render import Movie, Renderer, plan_chunks, plan_units, prepare
