@@ -11,6 +11,11 @@ fog rows time the whole relight with fog (its surface term included).
     python bench/bench_kernel.py [--width 1280 --height 720 --lights 8 --looks 4 --steps 8 --device cpu]
                                  [--threads 2] [--before DIR]
 
+``--malloc render`` (the default) sets the C library's memory thresholds as every render
+process does (``show_render.keep_freed_memory``: freed blocks up to 512 MB are reused, not
+mapped and page-faulted afresh); ``--malloc glibc`` leaves glibc's own tuning, whose 32 MB
+ceiling maps each 44 MB output anew.
+
 ``--before DIR``: also time another checkout's kernel (for example main's,
 ``git worktree add --detach DIR main``) on the same case in this run, in a
 subprocess with ``PYTHONPATH=DIR``.
@@ -324,6 +329,9 @@ def main():
     ap.add_argument("--skip-naive", action="store_true")
     ap.add_argument("--fused-only", action="store_true",
                     help="only the eager surface and the fused fog rows (a short run; implies --skip-naive)")
+    ap.add_argument("--malloc", choices=("render", "glibc"), default="render",
+                    help="render: keep freed blocks for reuse as every render process does "
+                         "(show_render.keep_freed_memory); glibc: the C library's own tuning")
     ap.add_argument("--before", type=Path, help="another checkout whose kernel to time in this run")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # the --before subprocess
     ap.add_argument("--fog-shadows", action="store_true",
@@ -334,6 +342,14 @@ def main():
     ap.add_argument("--surface", action="store_true",
                     help="only the surface rows (eager, fused C++) and the naive surface (issue 17)")
     args = ap.parse_args()
+    malloc = "glibc's own tuning"
+    if args.malloc == "render":
+        try:  # as every render process runs (show_render.keep_freed_memory, since 012df91)
+            from showrender.pipeline.show_render import keep_freed_memory
+        except ImportError:  # pragma: no cover - an older checkout timed with --before
+            keep_freed_memory = None
+        if keep_freed_memory is not None and keep_freed_memory():
+            malloc = "freed blocks kept as a render process keeps them"
     if args.fog_shadows:
         fog_shadow_cost(args)
         return
@@ -349,11 +365,11 @@ def main():
           f"device {args.device}, torch {torch.__version__}, {torch.get_num_threads()} threads, "
           f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}; fused kernel: "
           f"{(fused_fog_problem() or 'built') if fused_fog_problem else 'absent'}; fused surface: "
-          f"{(fused_surface_problem() or 'built') if fused_surface_problem else 'absent'}")
+          f"{(fused_surface_problem() or 'built') if fused_surface_problem else 'absent'}; malloc: {malloc}")
     rows = {}
     if args.before is not None:
         argv = [sys.executable, str(args.before / "bench" / "bench_kernel.py"), "--json", "--skip-naive",
-                *(["--surface"] if args.surface else []),
+                *(["--surface"] if args.surface else []), f"--malloc={args.malloc}",
                 *(f"--{k}={getattr(args, k)}" for k in ("width", "height", "lights", "looks", "steps", "device",
                                                         "repeat", "threads"))]
         # main's bench has no --json/--threads: this file's own functions run on the other checkout's kernel

@@ -25,6 +25,7 @@ from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
 from showrender.kernel.fog import cone_interval, march_fog
 from showrender.kernel.fused_fog import fused_fog_add, fused_fog_problem
 from showrender.kernel.fused_surface import fused_surface, fused_surface_problem
+from showrender.kernel.fused_upsample import fused_upsample_problem, upsample_add
 from showrender.kernel.upsample import UpsampleGuide, bilateral_guide, subsample, upsample
 
 TILE = 16  # pixels along a tile's edge
@@ -411,7 +412,10 @@ def relight(
     image = from_tiles(out.reshape(n, tiles, size, 3), scene.height, scene.width)
     if fog_scene is not scene:
         samples = from_tiles(fog_out.reshape(n, -1, size, 3), fog_scene.height, fog_scene.width)
-        image = image + upsample(samples, scene.guide)
+        if fused_upsample_available(samples.device):  # added in place, no full-size temporaries
+            image = upsample_add(image, samples, scene.guide)
+        else:
+            image = image + upsample(samples, scene.guide)
     return image
 
 
@@ -438,6 +442,12 @@ def fused_fog_available(device: torch.device | str) -> bool:
     """Whether ``relight(compiled=True)`` marches fog with the fused C++ kernel on ``device``
     (a CPU where it builds; :func:`~showrender.kernel.fused_fog.fused_fog_problem` says why not)."""
     return torch.device(device).type == "cpu" and fused_fog_problem() is None
+
+
+def fused_upsample_available(device: torch.device | str) -> bool:
+    """Whether ``relight`` adds the reduced-resolution fog back with the fused C++ upsample on
+    ``device`` (a CPU where it builds; ``SHOWRENDER_NO_FUSED_UPSAMPLE`` turns it off)."""
+    return torch.device(device).type == "cpu" and fused_upsample_problem() is None
 
 
 def fused_surface_available(device: torch.device | str) -> bool:

@@ -19,7 +19,7 @@ thinner than ``step``) takes the sample nearest its depth.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
@@ -35,7 +35,8 @@ _ALONE = 1e-4
 class UpsampleGuide:
     """Where each full-resolution pixel takes its fog from, fixed for a venue.
 
-    index: (4, H * W) long, flat indices into the (h * w) samples.
+    index: (4, H * W) long, flat indices into the (h * w) samples (not to be changed
+        once the fused upsample has used the guide: it keeps a checked copy).
     weight: (4, H * W) float32, summing to 1 over the first axis.
     step: pixels between samples; height, width: the full image size;
     sample_height, sample_width: h, w.
@@ -48,6 +49,8 @@ class UpsampleGuide:
     width: int
     sample_height: int
     sample_width: int
+    # the fused upsample's checked int32 copy of ``index`` (kernel/fused_upsample.py), made once
+    fused: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 def sample_pixels(size: int, step: int, device: torch.device | str = "cpu") -> torch.Tensor:

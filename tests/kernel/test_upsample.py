@@ -110,3 +110,70 @@ def test_the_surface_term_is_never_reduced():
     fog = FogParams(torch.tensor([0.05]), torch.tensor([0.0]), torch.tensor([0.3]))  # attenuation only
     np.testing.assert_array_equal(relight(with_fog_samples(scene, 4), beams, fog, steps=4).numpy(),
                                   relight(scene, beams, fog, steps=4).numpy())
+
+
+def _random_guide(height, width, step, seed=3):
+    gen = torch.Generator().manual_seed(seed)
+    depth = 4.0 + 3.0 * torch.rand((height, width), generator=gen)
+    depth[:, width // 3: width // 2] = 1.5  # a silhouette: pixels with no sample at their depth
+    return bilateral_guide(depth, step), gen
+
+
+@pytest.mark.parametrize("step,looks,channels", [(2, 1, 3), (4, 3, 3), (2, 2, 1)])
+def test_the_fused_upsample_adds_what_the_torch_code_adds(step, looks, channels):
+    from showrender.kernel.fused_upsample import fused_upsample_problem, upsample_add
+
+    if fused_upsample_problem() is not None:
+        pytest.skip(f"no fused upsample: {fused_upsample_problem()}")
+    height, width = 37, 53  # no multiple of the step or of a tile
+    guide, gen = _random_guide(height, width, step)
+    samples = torch.rand((looks, guide.sample_height, guide.sample_width, channels), generator=gen) * 5.0
+    image = torch.rand((looks, height, width, channels), generator=gen)
+    want = image + upsample(samples, guide)
+    got = upsample_add(image.clone(), samples, guide)
+    assert torch.allclose(got, want, rtol=1e-6, atol=1e-6)
+    # a non-contiguous image (a crop, as from_tiles returns for sizes off the tile grid)
+    wide = torch.rand((looks, height, width + 5, channels), generator=gen)
+    crop = wide[:, :, :width]
+    assert torch.allclose(upsample_add(crop, samples, guide), crop + upsample(samples, guide), rtol=1e-6, atol=1e-6)
+
+
+def test_the_fused_upsample_refuses_what_it_would_read_past():
+    from showrender.kernel.fused_upsample import fused_upsample_problem, upsample_add
+
+    if fused_upsample_problem() is not None:
+        pytest.skip(f"no fused upsample: {fused_upsample_problem()}")
+    guide, _ = _random_guide(16, 24, 2)
+    samples = torch.zeros((1, guide.sample_height, guide.sample_width, 3))
+    with pytest.raises(ValueError, match="samples are"):
+        upsample_add(torch.zeros(1, 16, 24, 3), samples[:, :-1], guide)
+    with pytest.raises(ValueError, match="image of"):
+        upsample_add(torch.zeros(2, 16, 24, 3), samples, guide)
+    guide.index[2, 5] = guide.sample_height * guide.sample_width
+    with pytest.raises(ValueError, match="outside"):
+        upsample_add(torch.zeros(1, 16, 24, 3), samples, guide)
+    guide.index[2, 5] = -1
+    with pytest.raises(ValueError, match="outside"):
+        upsample_add(torch.zeros(1, 16, 24, 3), samples, guide)
+
+
+def test_relight_at_half_size_is_the_same_with_and_without_the_fused_upsample(monkeypatch):
+    import importlib
+
+    from showrender.kernel import fused_upsample
+
+    relight_module = importlib.import_module("showrender.kernel.relight")  # the package exports relight()
+
+    if fused_upsample.fused_upsample_problem() is not None:
+        pytest.skip(f"no fused upsample: {fused_upsample.fused_upsample_problem()}")
+    scene, beams = _occluded_floor(), _beam()
+    scene.passes = torch.rand((1, *scene.passes.shape[1:]), generator=torch.Generator().manual_seed(2))
+    fog = FogParams(torch.tensor([0.05]), torch.tensor([0.045]), torch.tensor([0.3]))
+    half = with_fog_samples(scene, 2)
+    assert relight_module.fused_upsample_available("cpu")
+    fused = relight(half, beams, fog, steps=32)
+    monkeypatch.setenv("SHOWRENDER_NO_FUSED_UPSAMPLE", "1")
+    assert not relight_module.fused_upsample_available("cpu")
+    plain = relight(half, beams, fog, steps=32)
+    assert fused.abs().max() > 0
+    assert torch.allclose(fused, plain, rtol=1e-6, atol=1e-6)
