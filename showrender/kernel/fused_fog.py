@@ -35,7 +35,7 @@ import platform
 
 import torch
 
-from showrender.kernel.fused_surface import build_name
+from showrender.kernel.fused_surface import load_entry
 from showrender.kernel.shadow import FOG_BIAS_M, FOG_BIAS_REL
 
 # Plain C++ (no torch headers): the maths, on raw float32 arrays.
@@ -399,30 +399,16 @@ def _build():
     """The compiled entry point, built on first use (once per machine, some seconds)."""
     global _MODULE, _PROBLEM
     if _MODULE is None and _PROBLEM is None:
-        from torch.utils.cpp_extension import load_inline
-
-        try:
-            flags = ["-O3", "-fopenmp", "-march=native", "-ffast-math"]
-            if platform.machine().lower() in ("x86_64", "amd64"):
-                # 256-bit vectors where the CPU has them: gcc's tuning for Zen 1 picks
-                # 128-bit ones, which measured 12 % slower here (two 128-bit halves per
-                # instruction, but half the loop overhead and more work in flight).
-                flags.append("-mprefer-vector-width=256")
-            sources = [_source(_KERNEL), _BINDING]
-            path = load_inline(
-                # -march=native: a build cache shared by machines with other CPUs (a farm's
-                # home directory) keeps one build per kind of CPU and version of the sources
-                name=build_name("showrender_fused_fog", sources), cpp_sources=sources,
-                no_implicit_headers=True, is_python_module=False,
-                extra_cflags=flags, extra_ldflags=["-fopenmp", "-lm"], verbose=False,
-            )
-            entry = ctypes.CDLL(path).showrender_fog
-            entry.argtypes = _ARGTYPES
-            entry.restype = None
-            _MODULE = entry
-        except Exception as err:  # noqa: BLE001 - any build failure means: march with the torch code
-            text = [line for line in str(err).strip().splitlines() if line.strip()]
-            _PROBLEM = f"{type(err).__name__}: {text[-1] if text else 'no reason given'}"
+        flags = ["-O3", "-fopenmp", "-march=native", "-ffast-math"]
+        if platform.machine().lower() in ("x86_64", "amd64"):
+            # 256-bit vectors where the CPU has them: gcc's tuning for Zen 1 picks
+            # 128-bit ones, which measured 12 % slower here (two 128-bit halves per
+            # instruction, but half the loop overhead and more work in flight).
+            flags.append("-mprefer-vector-width=256")
+        # -march=native: a build cache shared by machines with other CPUs (a farm's home
+        # directory) keeps one build per kind of CPU and version of the sources (build_name)
+        _MODULE, _PROBLEM = load_entry("showrender_fused_fog", [_source(_KERNEL), _BINDING], flags,
+                                       ["-fopenmp", "-lm"], "showrender_fog", _ARGTYPES)
     return _MODULE
 
 

@@ -324,27 +324,37 @@ def build_name(base: str, sources: list[str]) -> str:
     return f"{base}_{cpu_tag()}_{digest}"
 
 
+def load_entry(base: str, sources: list[str], cflags: list[str], ldflags: list[str], symbol: str,
+               argtypes: list) -> tuple[ctypes._CFuncPtr | None, str | None]:
+    """Build the C++ ``sources`` into a library (or load it from torch's cache under
+    ``TORCH_EXTENSIONS_DIR``, named by :func:`build_name`) and return ``(entry, None)``, its C
+    function ``symbol`` taking ``argtypes`` and returning nothing; or ``(None, why not)`` in
+    one line when it cannot be built (no compiler, a compile error): the caller then runs the
+    torch code. No torch or pybind11 headers, so a build takes seconds; the function is
+    called through ctypes, which releases the GIL while it runs. The fused surface, fog and
+    upsample kernels are built by this one function."""
+    from torch.utils.cpp_extension import load_inline
+
+    try:
+        path = load_inline(name=build_name(base, sources), cpp_sources=sources, no_implicit_headers=True,
+                           is_python_module=False, extra_cflags=cflags, extra_ldflags=ldflags, verbose=False)
+        entry = getattr(ctypes.CDLL(path), symbol)
+        entry.argtypes = argtypes
+        entry.restype = None
+        return entry, None
+    except Exception as err:  # noqa: BLE001 - any build failure means: the torch code
+        text = [line for line in str(err).strip().splitlines() if line.strip()]
+        return None, f"{type(err).__name__}: {text[-1] if text else 'no reason given'}"
+
+
 def _build():
-    """The compiled library, built on first use (once per machine, some seconds; see docs/rendering.md)."""
+    """The compiled library's entry point, built on first use (once per machine, some seconds; see
+    docs/rendering.md)."""
     global _MODULE, _PROBLEM
     if _MODULE is None and _PROBLEM is None:
-        from torch.utils.cpp_extension import load_inline
-
-        try:
-            path = load_inline(
-                name=build_name("showrender_fused_surface", [_KERNEL, _BINDING]), cpp_sources=[_KERNEL, _BINDING],
-                no_implicit_headers=True,
-                is_python_module=False, extra_cflags=["-O3", "-fopenmp", "-march=native", "-ffast-math"],
-                extra_ldflags=["-fopenmp", "-lmvec", "-lm"], verbose=False,
-            )
-            library = ctypes.CDLL(path)
-            entry = library.showrender_surface
-            entry.argtypes = _ARGTYPES
-            entry.restype = None
-            _MODULE = entry
-        except Exception as err:  # noqa: BLE001 - any build failure means: shade with the torch code
-            text = [line for line in str(err).strip().splitlines() if line.strip()]
-            _PROBLEM = f"{type(err).__name__}: {text[-1] if text else 'no reason given'}"
+        _MODULE, _PROBLEM = load_entry("showrender_fused_surface", [_KERNEL, _BINDING],
+                                       ["-O3", "-fopenmp", "-march=native", "-ffast-math"],
+                                       ["-fopenmp", "-lmvec", "-lm"], "showrender_surface", _ARGTYPES)
     return _MODULE
 
 

@@ -27,7 +27,7 @@ import os
 
 import torch
 
-from showrender.kernel.fused_surface import build_name
+from showrender.kernel.fused_surface import load_entry
 from showrender.kernel.upsample import UpsampleGuide
 
 _SOURCE = r"""
@@ -69,23 +69,10 @@ def _build():
     """The compiled entry point, built on first use (a second or two, once per machine)."""
     global _ENTRY, _PROBLEM
     if _ENTRY is None and _PROBLEM is None:
-        from torch.utils.cpp_extension import load_inline
-
-        try:
-            path = load_inline(
-                name=build_name("showrender_fused_upsample", [_SOURCE]), cpp_sources=[_SOURCE],
-                no_implicit_headers=True, is_python_module=False,
-                # no -ffast-math and no contraction: the torch code's roundings, in its order
-                extra_cflags=["-O3", "-fopenmp", "-march=native", "-ffp-contract=off"],
-                extra_ldflags=["-fopenmp"], verbose=False,
-            )
-            entry = ctypes.CDLL(path).showrender_upsample_add
-            entry.argtypes = _ARGTYPES
-            entry.restype = None
-            _ENTRY = entry
-        except Exception as err:  # noqa: BLE001 - any build failure means: the torch code
-            text = [line for line in str(err).strip().splitlines() if line.strip()]
-            _PROBLEM = f"{type(err).__name__}: {text[-1] if text else 'no reason given'}"
+        # no -ffast-math and no contraction: the torch code's roundings, in its order
+        _ENTRY, _PROBLEM = load_entry("showrender_fused_upsample", [_SOURCE],
+                                      ["-O3", "-fopenmp", "-march=native", "-ffp-contract=off"], ["-fopenmp"],
+                                      "showrender_upsample_add", _ARGTYPES)
     return _ENTRY
 
 
