@@ -185,12 +185,13 @@ def _add_frame(builder: StatesBuilder, rig, show: Show, pass_cd: dict, levels, t
     builder.add(states, out, strobe)
 
 
-def load_for_check(show_path: Path, venue: Path | None = None):
-    """(show, prepared, states, timeline, config) for ``showrender check``."""
+def load_for_check(show_path: Path, venue: Path | None = None, allow_outside: bool = False):
+    """(show, prepared, states, timeline, config) for ``showrender check``; ``allow_outside``:
+    paths outside the show's folder tree are allowed (``--allow-outside``, as for ``render``)."""
     from showrender.formats.show_yaml import read_show
     from showrender.pipeline.show_render import RenderOptions, prepare
 
-    show = read_show(show_path)
+    show = read_show(show_path, allow_outside=allow_outside)
     if venue is not None:
         show = resolve_in_venue(show, Path(venue).resolve())
     prep = prepare(show, RenderOptions(progress=False, split=False))

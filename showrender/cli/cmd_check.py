@@ -32,7 +32,8 @@ def venue_path(show: Path, venue: Path) -> Path:
               help="Check the show in another venue (aim marks re-solved there) and list what changes; "
                    "a relative path is taken from the show file's folder, as its venue: is.")
 @click.option("--no-images", is_flag=True, help="Skip the image checks (overexposure, flash).")
-def cli(show, json_path, html_dir, fail_on, other_venue, no_images):
+@click.option("--allow-outside", is_flag=True, help="Allow paths outside the show's folder tree.")
+def cli(show, json_path, html_dir, fail_on, other_venue, no_images, allow_outside):
     """Check SHOW for unlit marks, overexposure, dark cues, flashes, live moves and DMX faults.
 
     \b
@@ -50,13 +51,13 @@ def cli(show, json_path, html_dir, fail_on, other_venue, no_images):
     console = Console(highlight=False)
     if other_venue is not None:
         other_venue = venue_path(show, other_venue)
-    loaded, prep, states, timeline, config = load_for_check(show, other_venue)
+    loaded, prep, states, timeline, config = load_for_check(show, other_venue, allow_outside)
     models = prep.rig.models
     report = run_checks(prep.venue, states, config, timeline=timeline, patch=loaded.patch, models=models,
                         images=not no_images, check_gaps=loaded.timeline is not None,
                         recorded=loaded.timeline is not None)
     if other_venue is not None:
-        home = load_for_check(show, None)
+        home = load_for_check(show, None, allow_outside)
         home_report = run_checks(home[1].venue, home[2], home[4], timeline=home[3], patch=home[0].patch,
                                  models=home[1].rig.models, images=not no_images,
                                  check_gaps=home[0].timeline is not None, recorded=home[0].timeline is not None)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -167,3 +168,20 @@ def test_tour_lowest_lux_is_where_the_mark_is_required(tmp_path):
     assert dsc["home_min_lux"] >= 300 and dsc["away_min_lux"] == dsc["home_min_lux"]
     page = (html_dir / "index.html").read_text()
     assert 'id="tour-marks"' in page and 'data-mark="DSC"' in page
+
+
+def test_allow_outside_lets_check_read_a_qlc_import_whose_profiles_stay_in_the_library(tmp_path, shared):
+    """A real QLC+ workspace imported against the shared QLC+ library: its profiles lie outside
+    the show's folder, so check refuses them and names --allow-outside, which check then accepts."""
+    root = Path(__file__).resolve().parents[2]
+    shutil.copytree(root / "venues" / "demo", tmp_path / "venues" / "demo")
+    show = tmp_path / "cues" / "sample.yaml"
+    r = CliRunner().invoke(cli, ["show", "import-qxw", str(shared / "qlcplus-workspaces" / "Sample-2012-0f39cb44.qxw"),
+                                 "-o", str(show), "--venue", str(tmp_path / "venues" / "demo"),
+                                 "--fixtures", str(shared / "libraries" / "qlcplus")])
+    assert r.exit_code == 0, r.output
+    refused = CliRunner().invoke(cli, ["check", str(show), "--no-images"])
+    assert refused.exit_code == 2 and "use --allow-outside" in refused.output, refused.output
+    allowed = CliRunner().invoke(cli, ["check", str(show), "--no-images", "--allow-outside"])
+    assert allowed.exit_code in (0, 1), allowed.output
+    assert "6 cues" in allowed.output
