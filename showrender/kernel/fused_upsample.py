@@ -28,7 +28,7 @@ import os
 import torch
 
 from showrender.kernel.fused_surface import load_entry
-from showrender.kernel.upsample import UpsampleGuide
+from showrender.kernel.upsample import UpsampleGuide, check_samples
 
 _SOURCE = r"""
 #include <cstdint>
@@ -96,9 +96,7 @@ def upsample_add(image: torch.Tensor, samples: torch.Tensor, guide: UpsampleGuid
     entry = _build()
     if entry is None:
         raise RuntimeError(f"the fused upsample is not available: {_PROBLEM}")
-    n, h, w, channels = samples.shape
-    if (h, w) != (guide.sample_height, guide.sample_width):
-        raise ValueError(f"samples are {w}x{h}, the guide expects {guide.sample_width}x{guide.sample_height}")
+    n, h, w, channels = check_samples(samples, guide)
     if tuple(image.shape) != (n, guide.height, guide.width, channels) or image.dtype != torch.float32:
         raise ValueError(f"a float32 image of {(n, guide.height, guide.width, channels)} expected, "
                          f"found {image.dtype} {tuple(image.shape)}")

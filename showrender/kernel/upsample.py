@@ -114,11 +114,17 @@ def bilateral_guide(depth: torch.Tensor, step: int, sigma: float = DEPTH_SIGMA) 
                          height, width, h, w)
 
 
-def upsample(samples: torch.Tensor, guide: UpsampleGuide) -> torch.Tensor:
-    """(N, h, w, C) fog at the samples to (N, H, W, C) at full resolution."""
+def check_samples(samples: torch.Tensor, guide: UpsampleGuide) -> tuple[int, int, int, int]:
+    """(N, h, w, C) of ``samples``, which must be the guide's sample grid (ValueError if not)."""
     n, h, w, channels = samples.shape
     if (h, w) != (guide.sample_height, guide.sample_width):
         raise ValueError(f"samples are {w}x{h}, the guide expects {guide.sample_width}x{guide.sample_height}")
+    return n, h, w, channels
+
+
+def upsample(samples: torch.Tensor, guide: UpsampleGuide) -> torch.Tensor:
+    """(N, h, w, C) fog at the samples to (N, H, W, C) at full resolution."""
+    n, h, w, channels = check_samples(samples, guide)
     flat = samples.reshape(n, h * w, channels)
     out = flat[:, guide.index[0]] * guide.weight[0][None, :, None]
     for k in range(1, 4):
