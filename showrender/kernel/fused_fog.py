@@ -35,7 +35,7 @@ import platform
 
 import torch
 
-from showrender.kernel.fused_surface import load_entry
+from showrender.kernel.fused_surface import check_items, load_entry
 from showrender.kernel.shadow import FOG_BIAS_M, FOG_BIAS_REL
 
 # Plain C++ (no torch headers): the maths, on raw float32 arrays.
@@ -470,11 +470,7 @@ def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, step
                          f"found {out.dtype} {tuple(out.shape)}")
     if k["frame"].shape != (looks * lights, 3, 3) or k["gobos"].ndim != 4 or k["light_pos"].shape[0] < lights:
         raise ValueError(f"beams for {looks} x {lights} and gobos (G, Sg, Sg, C) expected")
-    if int(items.min()) < 0 or int(k["look"].max()) >= looks or int(k["light"].max()) >= lights \
-            or int(k["tile"].max()) >= tiles:
-        raise ValueError(f"items outside {looks} looks x {lights} lights x {tiles} tiles")
-    if int(k["gobo"][k["look"] * lights + k["light"]].max()) >= k["gobos"].shape[0]:
-        raise ValueError("a gobo index past the gobo stack")
+    check_items(k["look"], k["light"], k["tile"], looks, lights, tiles, k["gobo"], k["gobos"].shape[0])
     if texels.numel():
         used = rows[:lights] > 0
         if bool(used.any()):

@@ -366,9 +366,18 @@ def fused_surface_problem() -> str | None:
     return _PROBLEM
 
 
-def _max_of(x: torch.Tensor) -> torch.Tensor:
-    """The largest value of a long tensor (-1 when empty): the kernel's bounds checks."""
-    return x.max() if x.numel() else torch.tensor(-1)
+def check_items(look: torch.Tensor, light: torch.Tensor, tile: torch.Tensor, looks: int, lights: int, tiles: int,
+                gobo: torch.Tensor, gobo_count: int) -> None:
+    """ValueError unless every item (``look``, ``light``, ``tile``: (A,) long) lies within
+    ``looks`` x ``lights`` x ``tiles`` and its beam's gobo (``gobo``: (N * L,) long) within a
+    stack of ``gobo_count``: what the fused surface and fog kernels read by raw address."""
+    if look.numel() == 0:
+        return
+    if min(int(look.min()), int(light.min()), int(tile.min())) < 0 or int(look.max()) >= looks \
+            or int(light.max()) >= lights or int(tile.max()) >= tiles:
+        raise ValueError(f"items outside {looks} looks x {lights} lights x {tiles} tiles")
+    if int(gobo[look * lights + light].max()) >= gobo_count:
+        raise ValueError("a gobo index past the gobo stack")
 
 
 def fused_surface(scene, flat: dict, items: torch.Tensor, looks: int, lights: int,
@@ -405,13 +414,9 @@ def fused_surface(scene, flat: dict, items: torch.Tensor, looks: int, lights: in
     )
     if keep["frame"].shape[0] != looks * lights or keep["gobos"].ndim != 4:
         raise ValueError(f"beams for {looks} x {lights} and gobos (G, Sg, Sg, C) expected")
-    if items.shape[0] and not (int(_max_of(keep["look"])) < looks and int(_max_of(keep["light"])) < lights
-                               and int(_max_of(keep["tile"])) < tiles and int(items.min()) >= 0):
-        raise ValueError(f"items outside {looks} looks x {lights} lights x {tiles} tiles")
-    used_gobos = keep["gobo"][keep["look"] * lights + keep["light"]] if items.shape[0] else keep["gobo"][:0]
-    if int(_max_of(used_gobos)) >= keep["gobos"].shape[0] or keep["light_index"].shape != (lights,) \
-            or int(_max_of(keep["light_index"])) >= passes.shape[0]:
-        raise ValueError("a gobo index past the gobo stack, or no pass index per light")
+    check_items(keep["look"], keep["light"], keep["tile"], looks, lights, tiles, keep["gobo"], keep["gobos"].shape[0])
+    if keep["light_index"].shape != (lights,) or (lights and int(keep["light_index"].max()) >= passes.shape[0]):
+        raise ValueError("no pass index per light, or one past the passes")
     sigma = f32(sigma_t) if sigma_t is not None else None
     if sigma is not None and sigma.shape[0] != looks:
         raise ValueError(f"sigma_t for {sigma.shape[0]} looks, {looks} expected")
