@@ -27,9 +27,11 @@ cue every 5 s) to 216,000 frames at 30 fps.
 of the same composition, one unit of 61 images each) written to disk as a
 venue folder and a show file and rendered by ``render_show`` itself, every
 file written (EXR, the holds' PNG previews, movie segments and the join,
-contact sheet, manifest), two ways one after the other: in this process (the
-``--workers 1`` default below ``--workers auto``'s threshold) and on a new local Dask cluster of N
-one-thread worker processes; a line through (units, seconds) per way gives
+contact sheet, manifest), three ways one after the other (issue 16's three): in this
+process with torch's default thread count (``--threads`` the cores: the default when
+the issue was filed; ``--skip-default-threads`` leaves it out), in this process with one
+kernel thread beside the writer (``--workers 1``, the default below ``--workers auto``'s
+threshold) and on a new local Dask cluster of N one-thread worker processes; a line through (units, seconds) per way gives
 the fixed cost, the cost per unit, the 2-hour show (1,440 units and its join),
 the speed-up and the excerpt length where N workers start to win. Then the
 machinery's cost: the cluster's start, bytes sent per task, per-unit
@@ -490,6 +492,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=0,
                     help="measure the render on a local Dask cluster of N one-thread workers against one process, "
                          "every file written, and the 2-hour figure of each (bench_workers) instead")
+    ap.add_argument("--skip-default-threads", action="store_true", help="--workers: leave out the one-process run "
+                    "with torch's default thread count")
     ap.add_argument("--cues", default="2,12", help="--workers: the excerpt lengths, in cues of 5 s (one unit each)")
     ap.add_argument("--eager", action="store_true", help="--workers: march fog eagerly (default: as the 2-hour "
                     "show, the fused kernel)")
@@ -703,12 +707,27 @@ def bench_workers(args) -> None:
           f"{args.fixtures} fixtures, fog {args.steps} steps, march {march} (as the 2-hour show: "
           f"{'--eager' if args.eager else 'compile on'}), EXR + hold PNGs + movie segments + join; "
           f"{os.cpu_count()} cores; torch {torch.get_num_threads()} threads by default; {_load()}")
+    # the C++ kernels are built (or found in the extension cache) before anything is timed, so no
+    # way's first excerpt pays a compile the others do not
+    from showrender.kernel.fused_fog import fused_fog_problem
+    from showrender.kernel.fused_surface import fused_surface_problem
+    from showrender.kernel.fused_upsample import fused_upsample_problem
+
+    for problem in (fused_surface_problem, fused_fog_problem, fused_upsample_problem):
+        if problem():
+            print(f"note: {problem()}")
     # the 2-hour show marches as render_show decides for 87,840 images: the fused kernel (or compile)
     base = dict(fog_steps=args.steps, progress=False, compile=not args.eager, motion_samples=args.motion_samples)
-    ways = [("1 process (--workers 1, the in-process default)", 1),
-            (f"{args.workers} one-thread workers (--workers {args.workers}, a new local cluster each run)",
-             args.workers)]
-    runs: dict[int, list[tuple[int, float, float]]] = {w: [] for _, w in ways}
+    # (key, name, workers, torch threads of the kernel): the issue's three ways, in one run
+    cores = os.cpu_count() or 1
+    ways = [("default", f"1 process, torch's default {cores} threads (--workers 1 --threads {cores}: the "
+                        "default when issue 16 was filed)", 1, cores),
+            ("1", "1 process, 1 kernel thread beside the writer (--workers 1, today's in-process path)", 1, None),
+            ("n", f"{args.workers} one-thread workers (--workers {args.workers}, a new local cluster each run)",
+             args.workers, None)]
+    if args.skip_default_threads:
+        ways = ways[1:]
+    runs: dict[str, list[tuple[int, float, float]]] = {key: [] for key, *_ in ways}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         print(f"{'way':<11} {'cues':>4} {'images':>6} {'wall s':>7} {'CPU s':>7} {'CPU s/unit':>10}  load before / after")
@@ -717,14 +736,15 @@ def bench_workers(args) -> None:
             show = make_show(venue, args.fixtures, moving=args.moving, cues=cues)
             show_file = write_project(tmp / f"project{cues}", venue, show)
             loaded = read_show(show_file)
-            for name, workers in ways:
-                out = tmp / f"r{cues}-{workers}"
+            for key, name, workers, threads in ways:
+                out = tmp / f"r{cues}-{key}"
                 before, c0, t0 = _load(), _cpu_with_children(), time.perf_counter()
-                s = render_show(loaded, RenderOptions(out=out, workers=workers, **base), echo=lambda line: None)
+                s = render_show(loaded, RenderOptions(out=out, workers=workers, threads=threads, **base),
+                                echo=lambda line: None)
                 wall, cpu = time.perf_counter() - t0, _cpu_with_children() - c0
                 units = cues
-                runs[workers].append((units, wall, cpu))
-                label = "in-process" if workers == 1 else f"{workers} workers"
+                runs[key].append((units, wall, cpu))
+                label = {"default": f"1 proc {threads}t", "1": "in-process"}.get(key, f"{workers} workers")
                 print(f"{label:<11} {cues:>4} {s.stills + s.transition_frames:>6} {wall:7.1f} {cpu:7.1f} "
                       f"{cpu / units:10.2f}  {before} / {_load()}", flush=True)
                 if workers != 1:
@@ -753,20 +773,24 @@ def bench_workers(args) -> None:
 
     print("fit, seconds = fixed + per unit x units (least squares over the excerpts):")
     hours = {}
-    for name, workers in ways:
-        fixed, per = _fit([(u, w) for u, w, _ in runs[workers]])
-        cpu_fixed, cpu_per = _fit([(u, c) for u, _, c in runs[workers]])
+    for key, name, *_ in ways:
+        fixed, per = _fit([(u, w) for u, w, _ in runs[key]])
+        cpu_fixed, cpu_per = _fit([(u, c) for u, _, c in runs[key]])
         # the 2-hour show: its units, the fixed cost once, and the join of its movie measured above
         # (the excerpts' own joins are in their fixed cost already, so the small ones are not counted twice)
-        hours[workers] = (fixed + per * SHOW_UNITS + t_join) / 3600
+        hours[key] = (fixed + per * SHOW_UNITS + t_join) / 3600
         print(f"  {name}: wall {fixed:.1f} s + {per:.2f} s per unit; CPU {cpu_fixed:.1f} s + {cpu_per:.2f} s per unit "
               f"({cpu_per / 61 * 1000:.0f} ms per image); 2-hour show ({SHOW_UNITS} units + the join): "
-              f"**{hours[workers]:.2f} h** wall at this load")
-    one, many = runs[1][-1], runs[args.workers][-1]
-    fixed1, per1 = _fit([(u, w) for u, w, _ in runs[1]])
-    fixedn, pern = _fit([(u, w) for u, w, _ in runs[args.workers]])
-    print(f"speed-up of {args.workers} workers over the in-process default: {one[1] / many[1]:.2f}x on the "
-          f"{one[0]}-cue excerpt, {hours[1] / hours[args.workers]:.2f}x for the 2-hour show (target 1.7x)")
+              f"**{hours[key]:.2f} h** wall at this load")
+    many = runs["n"][-1]
+    for key, what in (("default", "the default when the issue was filed (one process, torch's own threads)"),
+                      ("1", "today's in-process path (--workers 1)")):
+        if key in runs:
+            one = runs[key][-1]
+            print(f"speed-up of {args.workers} workers over {what}: {one[1] / many[1]:.2f}x on the {one[0]}-cue "
+                  f"excerpt, {hours[key] / hours['n']:.2f}x for the 2-hour show (target 1.7x)")
+    fixed1, per1 = _fit([(u, w) for u, w, _ in runs["1"]])
+    fixedn, pern = _fit([(u, w) for u, w, _ in runs["n"]])
     if pern < per1:
         cross = max(0.0, (fixedn - fixed1) / (per1 - pern))
         mp = args.width * args.height / 1e6
@@ -776,7 +800,7 @@ def bench_workers(args) -> None:
     else:
         print(f"{args.workers} workers do not win per unit here ({pern:.2f} s against {per1:.2f} s in one process)")
     best = min(hours, key=hours.get)
-    print(f"best for the 2-hour show: {'in-process' if best == 1 else f'{best} workers'} "
+    print(f"best for the 2-hour show: {dict((k, n) for k, n, *_ in ways)[best]} "
           f"({hours[best]:.2f} h at load {os.getloadavg()[0]:.1f}; target under 2 h)")
 
 
