@@ -24,7 +24,9 @@ the manifest.
 Before any task: every worker is asked (:func:`check_workers`) for its
 showrender version (it must equal this one) and whether it sees the show,
 the venue and the output folder (a file this process wrote there, so a
-worker's own local folder of the same name does not pass). A unit whose
+worker's own local folder of the same name does not pass). A worker that
+joins the cluster later asks the same of itself before its first unit
+(:func:`check_this_worker`, the folder judged by the render's lock file). A unit whose
 worker died (SIGKILL, out of memory) runs again elsewhere, up to Dask's
 ``distributed.scheduler.allowed-failures`` (3); a unit that raised
 ``MemoryError`` is retried twice. Errors are one line each; every file
@@ -72,6 +74,8 @@ class Job:
     compiled: bool             # the fog march through torch.compile (decided once, for every worker)
     movie: dict | None         # Movie.settings(), or None for --no-video
     version: str
+    lock: str = ""             # the output folder's lock file, held by the client for the whole render
+    holder: str | None = None  # its content as the client wrote it (None: no lock, no check)
 
 
 @dataclass(frozen=True)
@@ -149,10 +153,41 @@ def _is_out_of_memory(err: BaseException) -> bool:
     return isinstance(err, MemoryError) or (isinstance(err, RuntimeError) and "can't allocate memory" in str(err))
 
 
+_CHECKED: set[str] = set()  # the renders (job tokens) this process has checked itself for
+
+
+def check_this_worker(job: Job) -> None:
+    """What :func:`check_workers` asked of the workers at the start, asked again by each
+    worker of itself before its first unit of a render: a worker that joined the cluster
+    later (a farm's nodes come up one by one) was not there to be asked. The output folder
+    is judged by the render's lock file, whose content only this render's client wrote."""
+    if job.token in _CHECKED:
+        return
+    from showrender.version import __version__
+
+    where = f"worker on {os.uname().nodename} (pid {os.getpid()})"
+    shared = "every worker needs the show, the venue and --out on shared storage at the same paths"
+    if __version__ != job.version:
+        raise ShowrenderError(f"{where} runs showrender {__version__}, this render {job.version}: install the same "
+                              "version on every worker")
+    if not os.path.isfile(job.show):
+        raise ShowrenderError(f"{where}: cannot see the show file {job.show}; {shared}")
+    if job.holder is not None:
+        try:
+            seen = (Path(job.opts.out) / job.lock).read_text()
+        except OSError:
+            seen = None
+        if seen != job.holder:
+            raise ShowrenderError(f"{where}: cannot see the output folder {job.opts.out} (its {job.lock} is "
+                                  f"{'missing' if seen is None else 'another render' + chr(39) + 's'}); {shared}")
+    _CHECKED.add(job.token)
+
+
 def run_unit(task: UnitTask) -> UnitResult:
     """Render (or, with ``--resume``, reuse) one unit on a worker; runs inside a Dask task."""
     job = task.job
     try:
+        check_this_worker(job)
         if tuple(file_stamp(Path(job.show))) != tuple(job.show_stamp):
             raise ShowrenderError(f"{job.show}: this worker ({os.uname().nodename}) sees another show file than the "
                                   "render began with (edited since, or another copy): render again with --resume")
@@ -348,14 +383,21 @@ def make_job(prep: Prepared, renderer: Renderer, movie: Movie | None, opts: Rend
     """The description every task of this render carries (paths absolute)."""
     from dataclasses import replace
 
+    from showrender.pipeline.render_lock import lock_name
     from showrender.version import __version__
 
     out = Path(renderer.out).absolute()
     show_path = Path(prep.show.path).absolute()
+    lock = lock_name(opts.part)
+    try:
+        holder = (out / lock).read_text()  # held by render_show while the units run
+    except OSError:
+        holder = None
     return Job(token=secrets.token_hex(8), show=str(show_path), show_stamp=tuple(file_stamp(show_path)),
                venue_stamp=venue_stamp(prep.venue.spec),
                opts=replace(opts, out=out, progress=False, workers=1, scheduler=None),
-               compiled=compiled, movie=None if movie is None else movie.settings(), version=__version__)
+               compiled=compiled, movie=None if movie is None else movie.settings(), version=__version__,
+               lock=lock, holder=holder)
 
 
 def render_distributed(prep: Prepared, renderer: Renderer, movie: Movie | None, units: list[list[Chunk]],
@@ -396,6 +438,9 @@ def render_distributed(prep: Prepared, renderer: Renderer, movie: Movie | None, 
                 except MemoryError as err:
                     raise DistributedError(f"{what}: {err}; every file already written is complete: rerun with "
                                            "--resume, with fewer --workers or a smaller --scale") from None
+                except ImportError as err:  # a worker that joined after check_workers, without the package
+                    raise DistributedError(f"{what}: a worker cannot load showrender ({type(err).__name__}: {err}); "
+                                           f"install showrender {job.version} on every worker") from None
                 except (FutureCancelledError, OSError) as err:
                     raise DistributedError(f"{what}: lost the Dask scheduler ({type(err).__name__}: {err}); every "
                                            "file already written is complete: rerun with --resume") from None

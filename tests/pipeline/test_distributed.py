@@ -211,6 +211,45 @@ def test_a_worker_killed_mid_render_has_its_units_rerun_with_the_same_bytes(clus
     assert not list(out.rglob(".*tmp*"))                                    # the dead worker's temps swept
 
 
+def test_a_worker_that_joins_mid_render_takes_units_with_the_same_bytes(tmp_path, one_thread):
+    """A render farm's nodes come up one by one: the render starts on a cluster of one worker,
+    a second joins while it runs, takes units (loading the venue once) and the files are the
+    same bytes as one process's."""
+    from distributed import Client, LocalCluster
+
+    cues = ("  - {cue: 1, fade: 0, hold: 0.5, levels: {spot1: {intensity: 1, pan_deg: -40}, dim1: {intensity: 1}}}\n"
+            "  - {cue: 2, fade: 90, hold: 0.5, levels: {spot1: {pan_deg: 40}, spot2: {intensity: 1, tilt_deg: 30}}}\n")
+    show = make_project(tmp_path / "p", cues, fog=FOG, width=96, height=64)   # 113 units: 2-3 times a worker's start
+    clean = render(show, tmp_path / "clean")
+    out = tmp_path / "joined"
+    joined = {}
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.CRITICAL) as cluster, Client(cluster, set_as_default=False) as client:
+        client.wait_for_workers(1, timeout=60)
+        first = set(client.scheduler_info()["workers"])
+
+        def add_a_worker():
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and len(list(out.glob("frames/*.exr"))) < 3:
+                time.sleep(0.01)
+            joined["frames_then"] = len(list(out.glob("frames/*.exr")))
+            cluster.scale(2)
+
+        adder = threading.Thread(target=add_a_worker)
+        adder.start()
+        try:
+            s = render(show, out, scheduler=cluster.scheduler_address)
+        finally:
+            adder.join()
+        loads = worker_loads(client)
+    late = set(loads) - first
+    assert joined["frames_then"] < 300 and len(late) == 1               # it joined while frames were still to come
+    assert loads[late.pop()] == 1 and all(n == 1 for n in loads.values()), loads   # it took units, one load each
+    assert s.images_written == clean.images_written == 902 and s.skipped_chunks == 0
+    assert digests(out) == digests(clean.out)
+    assert np.array_equal(decoded(s.movie)[0], decoded(clean.movie)[0])
+
+
 def test_resume_on_the_cluster_reuses_finished_units(cluster, project, reference, tmp_path, one_thread):
     out = tmp_path / "out"
     first = render(project, out, part=(1, 2))                             # half the units, in this process
@@ -314,6 +353,40 @@ def test_a_task_is_a_small_description(project, tmp_path):
     task = UnitTask(job, 3, (units[3][0].start, units[3][-1].stop))
     assert len(pickle.dumps(task)) < 2048                      # paths, stamps, options: no frames, no tensors
     assert job.show == str(project.absolute()) and Path(job.opts.out).is_absolute()
+
+
+def test_a_late_worker_checks_itself_before_its_first_unit(project, tmp_path, monkeypatch):
+    """A worker that joined after the start-up probe asks the probe's questions of itself in
+    the task: another version, a show it cannot see, an output folder that is not the render's
+    (no lock file, or another render's) each end the unit with one line, before any work."""
+    from dataclasses import replace
+
+    from showrender.pipeline import distributed as dist
+    from showrender.pipeline.render_lock import RenderLock
+    from showrender.pipeline.show_render import Movie, Renderer, plan_chunks, plan_units, prepare
+
+    out = tmp_path / "o"
+    show = read_show(project)
+    opts = RenderOptions(out=out)
+    prep = prepare(show, opts)
+    units = plan_units(plan_chunks(prep, opts)[0])
+    with RenderLock(out, None, echo=lambda s: None):
+        job = dist.make_job(prep, Renderer(prep, out, opts), None, opts, False)
+    assert job.lock == "render.lock" and json.loads(job.holder)["pid"] == os.getpid()
+
+    def unit_error(j):
+        monkeypatch.setattr(dist, "_CHECKED", set())
+        return dist.run_unit(dist.UnitTask(j, 0, (units[0][0].start, units[0][-1].stop))).error
+
+    assert "cannot see the output folder" in unit_error(job) and "render.lock is missing" in unit_error(job)
+    with RenderLock(out, None, echo=lambda s: None):                # another render's lock now
+        assert "render.lock is another render's" in unit_error(job)
+        now = replace(job, holder=(out / "render.lock").read_text())
+        assert "runs showrender" in unit_error(replace(now, version="0.0.0-other")) and \
+            "this render 0.0.0-other: install the same version" in unit_error(replace(now, version="0.0.0-other"))
+        assert "cannot see the show file /nowhere/show.yaml" in unit_error(replace(now, show="/nowhere/show.yaml"))
+        # the checked worker goes on to the unit's own checks (here: another show stamp)
+        assert "another show file" in unit_error(replace(now, show_stamp=("x", 0, 0)))
 
 
 # ---- errors ----------------------------------------------------------------------
