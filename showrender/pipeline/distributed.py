@@ -28,7 +28,8 @@ worker's own local folder of the same name does not pass). A worker that
 joins the cluster later asks the same of itself before its first unit
 (:func:`check_this_worker`, the folder judged by the render's lock file). A unit whose
 worker died (SIGKILL, out of memory) runs again elsewhere, up to Dask's
-``distributed.scheduler.allowed-failures`` (3); a unit that raised
+``distributed.scheduler.allowed-failures`` (3) re-runs (a fourth lost run ends the
+render); a unit that raised
 ``MemoryError`` is retried twice. Errors are one line each; every file
 already written is complete (atomic writes), so ``--resume`` goes on.
 """
@@ -412,6 +413,7 @@ def render_distributed(prep: Prepared, renderer: Renderer, movie: Movie | None, 
     out = Path(job.opts.out)
     with connect(opts, workers, echo) as client:
         check_workers(client, Path(job.show), Path(prep.venue.spec.path).absolute(), out, job.version)
+        limits = _worker_limits(client)  # now, while the workers are up: a killed one is not listed
         bar = progress(0)
         events = _EventProgress(job.token, bar)
         client.subscribe_topic(TOPIC, events.event)
@@ -430,10 +432,11 @@ def render_distributed(prep: Prepared, renderer: Renderer, movie: Movie | None, 
                 what = f"unit {k + 1} (frames {unit[0].start}-{unit[-1].stop - 1}, cue {unit[0].segment.cue})"
                 try:
                     result = fut.result()
-                except KilledWorker:
+                except KilledWorker as err:
+                    # Dask gives up on a task after allowed-failures + 1 lost runs
                     raise DistributedError(
-                        f"{what} was lost with its worker {_allowed_failures()} times (killed, or out of memory: "
-                        f"{_memory_limit(client)}); every file already written is complete: rerun with --resume, "
+                        f"{what} was lost with its worker {_lost_runs(err)} times (killed, or out of memory: "
+                        f"{_memory_limit(client, limits)}); every file already written is complete: rerun with --resume, "
                         "with fewer --workers or a smaller --scale") from None
                 except MemoryError as err:
                     raise DistributedError(f"{what}: {err}; every file already written is complete: rerun with "
@@ -462,21 +465,33 @@ def render_distributed(prep: Prepared, renderer: Renderer, movie: Movie | None, 
     return results
 
 
-def _allowed_failures() -> int:
+def _lost_runs(err) -> int:
+    """How many runs of the task died with their worker, from Dask's KilledWorker."""
     import dask
 
-    return int(dask.config.get("distributed.scheduler.allowed-failures"))
+    allowed = getattr(err, "allowed_failures", None)
+    if not isinstance(allowed, int):
+        allowed = int(dask.config.get("distributed.scheduler.allowed-failures"))
+    return allowed + 1
 
 
-def _memory_limit(client) -> str:
+def _worker_limits(client) -> set | None:
+    """The workers' memory limits in bytes (0: none), or None when the scheduler cannot say."""
     try:
-        limits = {w.get("memory_limit") for w in client.scheduler_info().get("workers", {}).values()}
-    except Exception:  # noqa: BLE001 - the message goes out either way
-        return "the workers' memory limit is unknown"
-    limits.discard(None)
+        return {w.get("memory_limit") or 0 for w in client.scheduler_info().get("workers", {}).values()}
+    except Exception:  # noqa: BLE001 - only a message depends on it
+        return None
+
+
+def _memory_limit(client, before: set | None = None) -> str:
+    """The workers' memory limits, in words: those up now and those seen at the start (when a
+    worker has just been killed the scheduler may list none)."""
+    limits = (_worker_limits(client) or set()) | (before or set())
     if not limits:
+        return "the workers' memory limit is unknown"
+    if limits == {0}:
         return "the workers have no memory limit"
-    return "each worker may use " + " / ".join(f"{v / 2**30:.1f} GiB" for v in sorted(limits))
+    return "each worker may use " + " / ".join("no limit" if v == 0 else f"{v / 2**30:.2f} GiB" for v in sorted(limits))
 
 
 __all__ = ["Job", "UnitTask", "run_unit", "check_workers", "connect", "render_distributed", "TOPIC",

@@ -441,6 +441,33 @@ def test_a_worker_out_of_memory_is_retried_then_one_line(monkeypatch):
 
 # ---- the lock ----------------------------------------------------------------------
 
+def test_a_worker_over_its_memory_limit_is_restarted_then_one_line(tmp_path):
+    """Dask's memory limit for real: the nanny kills a worker whose unit goes over it (a
+    960x540 unit peaks near 0.9 GB here, the limit is 0.5 GB), the unit runs again on the
+    restarted worker, and after Dask's allowed failures the render ends with one line that
+    says how often and what the limit was, the frames already written complete."""
+    import dask
+    from distributed import LocalCluster
+
+    from showrender.formats.exr import read_exr
+    from showrender.pipeline.distributed import DistributedError
+
+    cues = ("  - {cue: 1, fade: 0, hold: 0.5, levels: {spot1: {intensity: 1, pan_deg: -40}, dim1: {intensity: 1}}}\n"
+            "  - {cue: 2, fade: 2, hold: 0.5, levels: {spot1: {pan_deg: 40}, spot2: {intensity: 1, tilt_deg: 30}}}\n")
+    show = make_project(tmp_path / "p", cues, fog=FOG, width=960, height=540)
+    out = tmp_path / "out"
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+            LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
+                         memory_limit="500MB", silence_logs=logging.CRITICAL) as cluster:
+        with pytest.raises(DistributedError) as err:
+            render(show, out, scheduler=cluster.scheduler_address)
+    line = str(err.value)
+    assert "\n" not in line and "was lost with its worker 2 times (killed, or out of memory" in line, line
+    assert "each worker may use 0.47 GiB" in line and "rerun with --resume" in line, line
+    written = sorted(out.glob("frames/*.exr")) + sorted(out.glob("holds/*.exr"))
+    assert all(read_exr(p)[0].shape[:2] == (540, 960) for p in written)   # what was written is whole
+
+
 def test_a_second_render_into_the_same_folder_is_refused(project, tmp_path):
     from showrender.pipeline.render_lock import RenderLock, lock_name
 
