@@ -25,7 +25,7 @@ from showrender.kernel.beam import beam_mask, gobo_uv, sample_gobo
 from showrender.kernel.fog import cone_interval, march_fog
 from showrender.kernel.fused_fog import fused_fog_add, fused_fog_problem
 from showrender.kernel.fused_surface import fused_surface, fused_surface_problem
-from showrender.kernel.fused_upsample import fused_upsample_problem, upsample_add
+from showrender.kernel.fused_upsample import fused_upsample_problem, upsample_add, upsample_add_tiles
 from showrender.kernel.upsample import UpsampleGuide, bilateral_guide, subsample, upsample
 
 TILE = 16  # pixels along a tile's edge
@@ -390,12 +390,21 @@ def relight(
         raise ValueError(f"scene jitter has {scene.jitter.shape[-1]} steps, {steps} asked for")
     flat = _flat_beams(beams)
     sigma_t = fog.sigma_t if fog is not None else None
+    # Fog marched on samples and added back by the fused upsample: the surface goes straight into
+    # the image, and the upsample reads the fog in its tile order (no reordering copy of either).
+    upsampled = marching and scene.coarse is not None and fused_upsample_available(scene.positions.device)
     if fused_surface_available(scene.positions.device):
         # One fused pass per (look, tile) in C++ (kernel/fused_surface.py), written straight
         # into the image when there is no fog to add to the tiles.
-        out = fused_surface(scene, flat, surface_items(scene, beams), n, lights, sigma_t, image_order=not marching)
+        out = fused_surface(scene, flat, surface_items(scene, beams), n, lights, sigma_t,
+                            image_order=not marching or upsampled)
         if not marching:
             return out
+        if upsampled:
+            fog_scene = _fog_scene(scene)
+            fog_out = torch.zeros((n * fog_scene.hit.shape[0], size, 3), dtype=torch.float32, device=out.device)
+            _add_fog(fog_scene, beams, flat, fog, steps, compiled, fog_out)
+            return upsample_add_tiles(out, fog_out, scene.guide)  # only tiles some fog reached
     else:
         out = torch.zeros((n * tiles, size, 3), dtype=torch.float32, device=scene.positions.device)
         for items in _by_gobo(surface_items(scene, beams), beams):
