@@ -4,7 +4,7 @@ A fixture's contribution to the image is linear in its ``intensity x
 colour`` (the kernel multiplies both the surface and the fog term by it),
 so the cache keeps, per venue light, its *unit* contribution (rendered at
 intensity 1, white) for its current beam geometry (direction, cone,
-softness, gobo and its rotation, up), and the running sum
+softness, gobo and its rotation, up), and makes each frame as
 
     image = sum_l rgb_l * unit_l
 
@@ -12,18 +12,20 @@ softness, gobo and its rotation, up), and the running sum
   re-rendered by the kernel alone (a one-light subset of the venue:
   ``venue.scene(..., light_index=[l])`` + ``beam_params`` + ``relight``),
   several frames of it in one batched call;
-- a fixture whose intensity or colour alone changes costs one multiply-add
-  of its cached contribution into the sum, no kernel call;
-- an unchanged fixture costs nothing.
+- a fixture whose intensity or colour alone changes is weighted anew in the
+  frame's composite, no kernel call;
+- an unchanged fixture costs nothing: the fixtures that stay as they are over
+  a span of frames are summed once into the span's base, and each frame is
+  the base plus the changing fixtures, in one pass over the image
+  (``kernel/fused_composite.py``). Every frame is summed from the
+  contributions, so no rounding accumulates.
 
-The sum is updated by differences and recomputed from the contributions
-every ``resum_every`` frames (and whenever most fixtures change), so
-rounding cannot drift. Each :class:`ContributionCache` starts cold: a
+Each :class:`ContributionCache` starts cold: a
 render chunk (a transition, or part of a long one) warms its own, so chunks
 are independent and give the same pixels whichever order they run in.
 
 Memory (P = width x height pixels, L venue lights, B = ``max_pending``):
-``(L + B) x P x 3`` contributions in ``dtype`` plus the float32 sum,
+``(L + B) x P x 3`` contributions in ``dtype`` plus the float32 base,
 whatever the show's length. At 1280x720: 11.1 MB per
 contribution in float32, 5.5 MB in float16.
 """
@@ -35,6 +37,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from showrender.kernel.fused_composite import composite
 from showrender.kernel.relight import relight
 from showrender.model.look import Fog, LightState, Look
 from showrender.pipeline.looks import beam_params, fog_params, light_slots
@@ -65,8 +68,11 @@ def resolve_dtype(name: str, device: torch.device) -> torch.dtype:
     return torch.float16 if device.type == "cuda" else torch.float32
 
 
+SPAN_MAX = 240  # frames the composite looks ahead for fixtures that stay as they are
+
+
 class ContributionCache:
-    """Per-fixture contributions and their running sum for consecutive frames of one chunk.
+    """Per-fixture contributions and their sums for consecutive frames of one chunk.
 
     Args:
         venue: the loaded venue.
@@ -76,14 +82,13 @@ class ContributionCache:
         fog: the chunk's fog (one for the chunk: a change of fog changes every contribution).
         dtype: storage of contributions.
         max_pending: most new contributions rendered ahead of assembling frames.
-        resum_every: frames between exact recomputations of the sum.
         compiled: march the fog through the compiled path.
         fog_step: pixels between the fog's samples (1 / ``render.fog_scale``).
     """
 
     def __init__(self, venue: Venue, device: torch.device, steps: int = 8, seed: int = 0,
                  fog: Fog | None = None, dtype: torch.dtype = torch.float32,
-                 max_pending: int = 16, resum_every: int = 64, compiled: bool = False, fog_step: int = 1):
+                 max_pending: int = 16, compiled: bool = False, fog_step: int = 1):
         self.venue = venue
         self.fog_step = fog_step
         self.device = device
@@ -93,36 +98,60 @@ class ContributionCache:
         self.fog = fog
         self.dtype = dtype
         self.max_pending = max(1, max_pending)
-        self.resum_every = max(1, resum_every)
         self.index = {lid: i for i, lid in enumerate(venue.light_ids)}
         self.pixels = venue.height * venue.width
-        # contributions of every venue light, (3, L, P): one batched product re-sums them
-        self.bank = torch.zeros((3, len(self.index), self.pixels), dtype=dtype, device=device)
-        self.has_unit = [False] * len(self.index)
+        self.shape = (venue.height, venue.width, 3)
+        # unit contribution (H, W, 3) of each venue light for its geometry self.keys[l]
+        self.units: dict[int, torch.Tensor] = {}
         self.keys: dict[int, tuple] = {}
-        self.rgb: dict[int, tuple[float, float, float]] = {}
-        self.sum = torch.zeros((3, self.pixels), dtype=torch.float32, device=device)
+        self.base: torch.Tensor | None = None  # the sum of the fixtures fixed over the current span
         self.frames = 0
         self.light_frames = 0     # contributions rendered by the kernel
-        self.updates = 0          # multiply-adds of cached contributions into the sum
+        self.updates = 0          # contributions read by the composite (a base's or a frame's)
 
     @property
     def bytes_held(self) -> int:
-        return self.bank.numel() * self.bank.element_size() + self.sum.numel() * 4
+        """Bytes of the contributions and the base held between frames (a batch being rendered aside)."""
+        held = sum(u.numel() * u.element_size() for u in self.units.values())
+        return held + (self.base.numel() * 4 if self.base is not None else 0)
 
     def render(self, looks: list[Look]) -> list[np.ndarray]:
         """(H, W, 3) float32 linear radiance of each look, in order (consecutive frames)."""
         return list(self.iter_render(looks))
 
     def iter_render(self, looks: list[Look]):
-        """The images of :meth:`render` one at a time, so a long chunk never holds them all."""
-        start = 0
+        """The images of :meth:`render` one at a time, so a long chunk never holds them all.
+
+        Frames go in *spans*: the fixtures lit at a span's first frame that stay exactly as
+        they are through it (geometry and colour x intensity) are summed once into the span's
+        base; each frame is then the base plus its changing fixtures' contributions, in one
+        pass over the image (``kernel/fused_composite.py``). A span ends where starting a new
+        one is cheaper (:meth:`_span`): a cue's fade is one span."""
+        states = [dict(self._states(look)) for look in looks]  # per frame: light -> (geometry, rgb)
+        start, span_end, varying = 0, 0, []
         while start < len(looks):
-            stop, pending = self._window(looks, start)
+            stop, pending = self._window(states, start)
             rendered = self._render_pending(pending)
-            for look in looks[start:stop]:
-                yield self._assemble(look, rendered)
+            for f in range(start, stop):
+                self._take(states[f], rendered)
+                if f >= span_end:
+                    span_end, fixed, varying = self._span(states, f)
+                    self.base = None
+                    if fixed:
+                        self.base = composite([self.units[l] for l in fixed], [states[f][l][1] for l in fixed])
+                        self.updates += len(fixed)
+                lit = [l for l in varying if l in states[f] and any(states[f][l][1])]
+                image = composite([self.units[l] for l in lit], [states[f][l][1] for l in lit], self.base,
+                                  self.shape)
+                self.updates += len(lit)
+                self.frames += 1
+                yield image.cpu().numpy()
+            # a unit kept from a batch of several frames would keep the whole batch alive
+            for l, u in self.units.items():
+                if u.untyped_storage().nbytes() > u.numel() * u.element_size():
+                    self.units[l] = u.clone()
             start = stop
+        self.base = None
 
     # -- steps -----------------------------------------------------------------------
 
@@ -130,20 +159,19 @@ class ContributionCache:
         for lid, state in look.lights.items():
             if lid not in self.index:
                 raise KeyError(lid)
-            yield self.index[lid], state
+            yield self.index[lid], (geometry_key(state), light_rgb(state), state)
 
-    def _window(self, looks: list[Look], start: int) -> tuple[int, dict[int, dict[tuple, LightState]]]:
+    def _window(self, states: list[dict], start: int) -> tuple[int, dict[int, dict[tuple, LightState]]]:
         """Frames from ``start`` whose new geometries fit in ``max_pending``; those geometries."""
         pending: dict[int, dict[tuple, LightState]] = {}
         count = 0
         keys = dict(self.keys)
         stop = start
-        for look in looks[start:]:
+        for frame in states[start:]:
             new = []
-            for l, state in self._states(look):
-                if not any(light_rgb(state)):
+            for l, (k, rgb, state) in frame.items():
+                if not any(rgb):
                     continue
-                k = geometry_key(state)
                 if keys.get(l) != k and k not in pending.get(l, {}):
                     new.append((l, k, state))
             if new and count + len(new) > self.max_pending and stop > start:
@@ -155,8 +183,38 @@ class ContributionCache:
             stop += 1
         return stop, pending
 
+    def _take(self, frame: dict, rendered: dict[tuple[int, tuple], torch.Tensor]) -> None:
+        """The units of the frame's lit fixtures: a new geometry's from this window's renders."""
+        for l, (k, rgb, _) in frame.items():
+            if any(rgb) and self.keys.get(l) != k:
+                self.units[l] = rendered[(l, k)]
+                self.keys[l] = k
+
+    @staticmethod
+    def _span(states: list[dict], first: int) -> tuple[int, list[int], list[int]]:
+        """(end, fixed, varying) of the span from frame ``first``: the end chosen (up to
+        SPAN_MAX frames ahead) for the least pixel traffic per frame, counted in images read
+        or written: the base costs its fixed fixtures + 1, each frame its varying ones + 2."""
+        at = states[first]
+        lit = {l for l, (_, rgb, _) in at.items() if any(rgb)}
+        changed: set[int] = set()
+        best = (float("inf"), first + 1, set())
+        for end in range(first + 1, min(len(states), first + SPAN_MAX) + 1):
+            for l, (k, rgb, _) in states[end - 1].items():
+                if l in changed or not (any(rgb) or l in lit):
+                    continue
+                if l not in at or at[l][:2] != (k, rgb):
+                    changed.add(l)
+            fixed = len(lit - changed)
+            frames = end - first
+            cost = ((fixed + 1 if fixed else 0) + frames * (2 + len(changed))) / frames
+            if cost <= best[0]:
+                best = (cost, end, set(changed))
+        end, changed = best[1], best[2]
+        return end, sorted(lit - changed), sorted(changed)
+
     def _render_pending(self, pending: dict[int, dict[tuple, LightState]]) -> dict[tuple[int, tuple], torch.Tensor]:
-        """Unit contributions (3, P) of each pending (light, geometry), one kernel call per light."""
+        """Unit contributions (H, W, 3) of each pending (light, geometry), one kernel call per light."""
         rendered = {}
         for l in sorted(pending):
             lid = self.venue.light_ids[l]
@@ -173,52 +231,8 @@ class ContributionCache:
                 if gobo_names:
                     scene.gobos = self.venue.gobo_stack(gobo_names, self.device)
                 images = relight(scene, beams, fog, steps=self.steps, compiled=self.compiled)  # (N, H, W, 3)
-                flat = images.reshape(len(part), self.pixels, 3).permute(0, 2, 1)
-                for (k, _), img in zip(part, flat):
-                    rendered[(l, k)] = img.to(self.dtype)
+                images = images.to(self.dtype).contiguous()
+                for (k, _), img in zip(part, images):
+                    rendered[(l, k)] = img
                 self.light_frames += len(part)
         return rendered
-
-    def _assemble(self, look: Look, rendered: dict[tuple[int, tuple], torch.Tensor]) -> np.ndarray:
-        now: dict[int, tuple[tuple, tuple[float, float, float]]] = {}
-        for l, state in self._states(look):
-            now[l] = (geometry_key(state), light_rgb(state))
-        changes: list[tuple[int, tuple[float, float, float]]] = []  # (light, rgb delta), applied in order
-        for l in sorted(set(now) | set(self.rgb)):
-            key, rgb = now.get(l, (self.keys.get(l), (0.0, 0.0, 0.0)))
-            old = self.rgb.get(l, (0.0, 0.0, 0.0))
-            if any(rgb) and self.keys.get(l) != key:
-                if any(old):  # take the old beam out before its slot is overwritten
-                    self._axpy(l, tuple(-c for c in old))
-                self.keys[l] = key
-                self.bank[:, l].copy_(rendered[(l, key)])
-                self.has_unit[l] = True
-                changes.append((l, rgb))
-                self.rgb[l] = rgb
-            elif rgb != old:
-                if self.has_unit[l]:
-                    changes.append((l, tuple(a - b for a, b in zip(rgb, old))))
-                self.rgb[l] = rgb
-        self.frames += 1
-        if self.frames % self.resum_every == 0 or len(changes) > max(4, len(self.rgb) // 2):
-            self._resum()
-        else:
-            for l, delta in changes:
-                self._axpy(l, delta)
-        return self.sum.reshape(3, self.venue.height, self.venue.width).permute(1, 2, 0).cpu().numpy().copy()
-
-    def _axpy(self, l: int, rgb: tuple[float, float, float]) -> None:
-        self.updates += 1
-        for c in range(3):
-            if rgb[c]:
-                u = self.bank[c, l]
-                self.sum[c].add_(u if u.dtype == torch.float32 else u.float(), alpha=rgb[c])
-
-    def _resum(self) -> None:
-        """sum = sum_l rgb_l * unit_l exactly, one batched product per colour channel."""
-        w = torch.zeros((3, 1, self.bank.shape[1]), dtype=self.dtype, device=self.device)
-        for l, rgb in self.rgb.items():
-            if self.has_unit[l]:
-                w[:, 0, l] = torch.tensor(rgb, dtype=self.dtype)
-        self.sum.copy_(torch.bmm(w, self.bank)[:, 0].float())
-        self.updates += len(self.rgb)

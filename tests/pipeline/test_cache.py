@@ -54,7 +54,41 @@ def test_unchanged_frames_cost_no_kernel_call(venue):
 
 def test_memory_is_stated_and_bounded(venue):
     cache = ContributionCache(venue, torch.device("cpu"), steps=0, dtype=torch.float16)
-    assert cache.bytes_held == 3 * 3 * 40 * 30 * 2 + 3 * 40 * 30 * 4
+    look = sequence()[5]  # all three lit: three contributions and the base of a still span
+    held = [cache.bytes_held for _ in cache.iter_render([look] * 3)]
+    assert held == [3 * 3 * 40 * 30 * 2 + 3 * 40 * 30 * 4] * 3
+
+
+def _fades(n=40):
+    """L1 fades over frames 0-11, L2 moves over frames 15-17, L3 comes on and fades over 29-39."""
+    looks = []
+    for i in range(n):
+        a = min(1.0, i / 11)
+        b = min(1.0, max(0.0, (i - 28) / 11))
+        aim = -1 + 0.1 * min(max(i - 14, 0), 3)
+        looks.append(Look(name=f"f{i}", fog=Fog(0.05, 0.9, 0.2), lights={
+            "L1": LightState(intensity=0.2 + a, color=(1, 0.5, 0.2), aim=(0, 0, 0), field_angle_deg=30),
+            "L2": LightState(intensity=2.0, aim=(aim, 0, 0), field_angle_deg=25, gobo="rings"),
+            "L3": LightState(intensity=1.5 * b, color=(0.2, 0.4, 1.0), aim=(1, 0, 0), softness=0.3),
+        }))
+    return looks
+
+
+def test_spans_sum_the_fixed_fixtures_once_and_give_the_uncached_pixels(venue):
+    looks = _fades()
+    cache = ContributionCache(venue, torch.device("cpu"), steps=4, fog=looks[0].fog)
+    states = [dict(cache._states(look)) for look in looks]
+    # L1's fade over L2 as the base, up to L2's move (L1's last 3 frames still composited: a new
+    # base would cost more); L2's move over L1, up to L3 coming on; L3's fade over L1 and L2
+    assert cache._span(states, 0) == (15, [1], [0])
+    assert cache._span(states, 15) == (29, [0], [1])
+    assert cache._span(states, 29) == (40, [0, 1], [2])
+    for got, want in zip(cache.render(looks), render_looks(venue, looks, fog_steps=4)):
+        assert_images_close(got, want, torch.float32)
+    assert cache.light_frames == 1 + 4 + 1  # L1 once, L2 at its 4 aims, L3 once lit
+    # contributions read: each span's base (1, 1, 2) and its changing fixture every frame
+    # (15 + 14 + 11 frames), against 92 to sum every lit fixture every frame
+    assert cache.updates == (1 + 15) + (1 + 14) + (2 + 11)
 
 
 def _prism_look(facets=3, rotation=20.0, intensity=3.0, fog=Fog(0.05, 0.9, 0.2)):

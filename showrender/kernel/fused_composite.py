@@ -1,0 +1,138 @@
+"""Weighted sums of cached contributions in one pass over the image: a small C++/OpenMP kernel.
+
+The per-fixture cache (``pipeline/cache.py``) makes each frame as
+
+    image = base + sum_k rgb_k * unit_k
+
+where ``base`` is the sum of the fixtures that do not change over a stretch
+of frames (made once for the stretch, by this same function) and ``unit_k``
+the cached unit contributions (intensity 1, white) of the fixtures that do,
+with their frame's colour x intensity. Done as one torch multiply-add per
+fixture, each pass reads and writes the whole float32 image again: a fade of
+12 fixtures at 1280x720 moved about 400 MB per frame. This kernel reads
+``base`` and each unit once and writes the image once, in blocks that stay in
+the first-level cache, adding the units in the order given.
+
+Contributions are (..., 3) interleaved RGB, float32 or float16 (the cache's
+``dtype``), all of one size. Built like the other fused kernels
+(``fused_surface.load_entry``, once per machine); where it cannot be built,
+:func:`fused_composite_problem` says why in one line and :func:`composite`
+runs the torch code (one ``add_`` per unit, the same sum to float32
+rounding). ``SHOWRENDER_NO_FUSED_COMPOSITE=1`` turns it off.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from typing import Sequence
+
+import torch
+
+from showrender.kernel.fused_surface import load_entry
+
+_SOURCE = r"""
+#include <cstdint>
+
+// out[i] = base[i] + sum_k rgb[k, i % 3] * unit_k[i] for i < values (= 3 x pixels), the units
+// added in k's order, each product rounded before its add (no contraction). The work goes in
+// blocks of BLOCK values (a multiple of 24, so that i % 3 repeats within the vector lanes).
+template <typename T>
+static void composite(int64_t values, int64_t count, const float* base, const int64_t* units,
+                      const float* rgb, float* out, int threads) {
+    constexpr int64_t BLOCK = 3072;
+    const int64_t blocks = (values + BLOCK - 1) / BLOCK;
+    #pragma omp parallel for num_threads(threads) schedule(static)
+    for (int64_t b = 0; b < blocks; ++b) {
+        const int64_t start = b * BLOCK, n = values - start < BLOCK ? values - start : BLOCK;
+        float acc[BLOCK];
+        if (base) {
+            for (int64_t i = 0; i < n; ++i) acc[i] = base[start + i];
+        } else {
+            for (int64_t i = 0; i < n; ++i) acc[i] = 0.0f;
+        }
+        for (int64_t k = 0; k < count; ++k) {
+            const T* u = reinterpret_cast<const T*>(units[k]) + start;
+            float w[24];
+            for (int q = 0; q < 24; ++q) w[q] = rgb[3 * k + q % 3];
+            int64_t j = 0;
+            for (; j + 24 <= n; j += 24) {
+                for (int q = 0; q < 24; ++q) acc[j + q] = acc[j + q] + w[q] * static_cast<float>(u[j + q]);
+            }
+            for (; j < n; ++j) acc[j] = acc[j] + w[j % 24] * static_cast<float>(u[j]);
+        }
+        for (int64_t i = 0; i < n; ++i) out[start + i] = acc[i];
+    }
+}
+
+extern "C" void showrender_composite(int64_t values, int64_t count, const float* base, const int64_t* units,
+                                     int halves, const float* rgb, float* out, int threads) {
+    if (halves) composite<_Float16>(values, count, base, units, rgb, out, threads);
+    else composite<float>(values, count, base, units, rgb, out, threads);
+}
+"""
+
+_I64, _PTR, _INT = ctypes.c_int64, ctypes.c_void_p, ctypes.c_int
+_ARGTYPES = [_I64, _I64, _PTR, _PTR, _INT, _PTR, _PTR, _INT]
+_ENTRY = None
+_PROBLEM: str | None = None
+
+
+def _build():
+    """The compiled entry point, built on first use (a second or two, once per machine)."""
+    global _ENTRY, _PROBLEM
+    if _ENTRY is None and _PROBLEM is None:
+        _ENTRY, _PROBLEM = load_entry("showrender_fused_composite", [_SOURCE],
+                                      ["-O3", "-fopenmp", "-march=native", "-ffp-contract=off"], ["-fopenmp"],
+                                      "showrender_composite", _ARGTYPES)
+    return _ENTRY
+
+
+def fused_composite_problem() -> str | None:
+    """None when the fused composite is built (building it if needed), else why not, in one line."""
+    if os.environ.get("SHOWRENDER_NO_FUSED_COMPOSITE"):
+        return "SHOWRENDER_NO_FUSED_COMPOSITE is set"
+    _build()
+    return _PROBLEM
+
+
+def composite(units: Sequence[torch.Tensor], rgb: Sequence[Sequence[float]], base: torch.Tensor | None = None,
+              shape: tuple[int, ...] | None = None) -> torch.Tensor:
+    """``base + sum_k rgb[k] * units[k]``, a new float32 tensor.
+
+    Args:
+        units: K contributions, each (..., 3) of one shape, float32 or float16 (all alike).
+        rgb: K (r, g, b) weights, one per unit.
+        base: None (zero) or a float32 tensor of that shape.
+        shape: the shape when there are neither units nor base (an all-black image).
+    """
+    if len(units) != len(rgb):
+        raise ValueError(f"{len(units)} units and {len(rgb)} weights")
+    like = base if base is not None else (units[0] if units else None)
+    if like is None:
+        if shape is None:
+            raise ValueError("no units, no base and no shape")
+        return torch.zeros(shape, dtype=torch.float32)
+    shape, device = tuple(like.shape), like.device
+    dtypes = {u.dtype for u in units}
+    for u in units:
+        if tuple(u.shape) != shape or u.device != device:
+            raise ValueError(f"units of {shape} on {device} expected, found {tuple(u.shape)} on {u.device}")
+    if base is not None and base.dtype != torch.float32:
+        raise ValueError(f"a float32 base expected, found {base.dtype}")
+    if not shape or shape[-1] != 3 or len(dtypes) > 1 or not dtypes <= {torch.float32, torch.float16}:
+        raise ValueError(f"(..., 3) float32 or float16 units of one dtype expected, found {shape} {sorted(map(str, dtypes))}")
+    entry = _build() if device.type == "cpu" and not os.environ.get("SHOWRENDER_NO_FUSED_COMPOSITE") else None
+    if entry is None:
+        out = base.clone() if base is not None else torch.zeros(shape, dtype=torch.float32, device=device)
+        for u, w in zip(units, rgb):
+            out.add_(u.float() * torch.tensor(w, dtype=torch.float32, device=device))
+        return out
+    keep = [u.contiguous() for u in units]  # alive (and contiguous) for the call
+    base_c = base.contiguous() if base is not None else None
+    addresses = torch.tensor([u.data_ptr() for u in keep], dtype=torch.int64)
+    weights = torch.tensor([[float(c) for c in w] for w in rgb], dtype=torch.float32).reshape(-1)
+    out = torch.empty(shape, dtype=torch.float32)
+    entry(out.numel(), len(keep), base_c.data_ptr() if base_c is not None else 0, addresses.data_ptr(),
+          int(dtypes == {torch.float16}), weights.data_ptr(), out.data_ptr(), torch.get_num_threads())
+    return out
