@@ -37,9 +37,9 @@ _SOURCE = r"""
 // out[i] = base[i] + sum_k rgb[k, i % 3] * unit_k[i] for i < values (= 3 x pixels), the units
 // added in k's order, each product rounded before its add (no contraction). The work goes in
 // blocks of BLOCK values (a multiple of 24, so that i % 3 repeats within the vector lanes).
-template <typename T>
+template <typename T, typename O>
 static void composite(int64_t values, int64_t count, const float* base, const int64_t* units,
-                      const float* rgb, float* out, int threads) {
+                      const float* rgb, O* out, int threads) {
     constexpr int64_t BLOCK = 3072;
     const int64_t blocks = (values + BLOCK - 1) / BLOCK;
     #pragma omp parallel for num_threads(threads) schedule(static)
@@ -61,19 +61,33 @@ static void composite(int64_t values, int64_t count, const float* base, const in
             }
             for (; j < n; ++j) acc[j] = acc[j] + w[j % 24] * static_cast<float>(u[j]);
         }
-        for (int64_t i = 0; i < n; ++i) out[start + i] = acc[i];
+        if constexpr (sizeof(O) == 2) {  // half out: clamped to +-65504 (NaN stays NaN), rounded to nearest even
+            for (int64_t i = 0; i < n; ++i) {
+                const float v = acc[i] > 65504.0f ? 65504.0f : (acc[i] < -65504.0f ? -65504.0f : acc[i]);
+                out[start + i] = static_cast<O>(v);
+            }
+        } else {
+            for (int64_t i = 0; i < n; ++i) out[start + i] = acc[i];
+        }
     }
 }
 
 extern "C" void showrender_composite(int64_t values, int64_t count, const float* base, const int64_t* units,
-                                     int halves, const float* rgb, float* out, int threads) {
-    if (halves) composite<_Float16>(values, count, base, units, rgb, out, threads);
-    else composite<float>(values, count, base, units, rgb, out, threads);
+                                     int halves, const float* rgb, void* out, int half_out, int threads) {
+    if (half_out) {
+        _Float16* o = static_cast<_Float16*>(out);
+        if (halves) composite<_Float16>(values, count, base, units, rgb, o, threads);
+        else composite<float>(values, count, base, units, rgb, o, threads);
+    } else {
+        float* o = static_cast<float*>(out);
+        if (halves) composite<_Float16>(values, count, base, units, rgb, o, threads);
+        else composite<float>(values, count, base, units, rgb, o, threads);
+    }
 }
 """
 
 _I64, _PTR, _INT = ctypes.c_int64, ctypes.c_void_p, ctypes.c_int
-_ARGTYPES = [_I64, _I64, _PTR, _PTR, _INT, _PTR, _PTR, _INT]
+_ARGTYPES = [_I64, _I64, _PTR, _PTR, _INT, _PTR, _PTR, _INT, _INT]
 _ENTRY = None
 _PROBLEM: str | None = None
 
@@ -97,14 +111,17 @@ def fused_composite_problem() -> str | None:
 
 
 def composite(units: Sequence[torch.Tensor], rgb: Sequence[Sequence[float]], base: torch.Tensor | None = None,
-              shape: tuple[int, ...] | None = None) -> torch.Tensor:
-    """``base + sum_k rgb[k] * units[k]``, a new float32 tensor.
+              shape: tuple[int, ...] | None = None, half: bool = False) -> torch.Tensor:
+    """``base + sum_k rgb[k] * units[k]``, a new float32 tensor (or, with ``half``, float16:
+    the float32 sum clamped to +-65504 and rounded, as ``formats.exr.to_half`` makes it, without
+    a float32 image in between).
 
     Args:
         units: K contributions, each (..., 3) of one shape, float32 or float16 (all alike).
         rgb: K (r, g, b) weights, one per unit.
         base: None (zero) or a float32 tensor of that shape.
         shape: the shape when there are neither units nor base (an all-black image).
+        half: return float16.
     """
     if len(units) != len(rgb):
         raise ValueError(f"{len(units)} units and {len(rgb)} weights")
@@ -112,7 +129,7 @@ def composite(units: Sequence[torch.Tensor], rgb: Sequence[Sequence[float]], bas
     if like is None:
         if shape is None:
             raise ValueError("no units, no base and no shape")
-        return torch.zeros(shape, dtype=torch.float32)
+        return torch.zeros(shape, dtype=torch.float16 if half else torch.float32)
     shape, device = tuple(like.shape), like.device
     dtypes = {u.dtype for u in units}
     for u in units:
@@ -127,12 +144,12 @@ def composite(units: Sequence[torch.Tensor], rgb: Sequence[Sequence[float]], bas
         out = base.clone() if base is not None else torch.zeros(shape, dtype=torch.float32, device=device)
         for u, w in zip(units, rgb):
             out.add_(u.float() * torch.tensor(w, dtype=torch.float32, device=device))
-        return out
+        return out.clamp_(-65504.0, 65504.0).half() if half else out
     keep = [u.contiguous() for u in units]  # alive (and contiguous) for the call
     base_c = base.contiguous() if base is not None else None
     addresses = torch.tensor([u.data_ptr() for u in keep], dtype=torch.int64)
     weights = torch.tensor([[float(c) for c in w] for w in rgb], dtype=torch.float32).reshape(-1)
-    out = torch.empty(shape, dtype=torch.float32)
+    out = torch.empty(shape, dtype=torch.float16 if half else torch.float32)
     entry(out.numel(), len(keep), base_c.data_ptr() if base_c is not None else 0, addresses.data_ptr(),
-          int(dtypes == {torch.float16}), weights.data_ptr(), out.data_ptr(), torch.get_num_threads())
+          int(dtypes == {torch.float16}), weights.data_ptr(), out.data_ptr(), int(half), torch.get_num_threads())
     return out

@@ -71,6 +71,38 @@ def resolve_dtype(name: str, device: torch.device) -> torch.dtype:
 SPAN_MAX = 240  # frames the composite looks ahead for fixtures that stay as they are
 
 
+class ContributionStore:
+    """The last unit contribution of each venue light, kept from one render unit to the next.
+
+    A render unit starts with a cold :class:`ContributionCache` (units are independent), but a
+    cue changes a few fixtures: the rest start the next unit with the geometry they ended the
+    last one with. A store shared by the caches of one process (``show_render.Renderer`` keeps
+    one) hands those contributions over instead of rendering them again. What ``relight``
+    renders for one fixture depends on its geometry and the render's settings alone (not on the
+    frames batched with it, nor on what was rendered before), so the pixels are the ones a cold
+    cache gives, bit for bit, whatever order the units run in. One contribution per light: no
+    memory beyond the caches' own (they hold the same tensors).
+    """
+
+    def __init__(self) -> None:
+        self.context: tuple | None = None
+        self.units: dict[int, tuple[tuple, torch.Tensor]] = {}
+        self.hits = 0
+
+    def bind(self, context: tuple) -> None:
+        """Use the store for renders of ``context`` (venue, fog, steps, seed, ...): another drops it."""
+        if context != self.context:
+            self.units.clear()
+            self.context = context
+
+    def get(self, light: int, key: tuple) -> torch.Tensor | None:
+        entry = self.units.get(light)
+        return entry[1] if entry is not None and entry[0] == key else None
+
+    def put(self, light: int, key: tuple, unit: torch.Tensor) -> None:
+        self.units[light] = (key, unit)
+
+
 class ContributionCache:
     """Per-fixture contributions and their sums for consecutive frames of one chunk.
 
@@ -84,11 +116,13 @@ class ContributionCache:
         max_pending: most new contributions rendered ahead of assembling frames.
         compiled: march the fog through the compiled path.
         fog_step: pixels between the fog's samples (1 / ``render.fog_scale``).
+        store: a :class:`ContributionStore` shared with the process's other units, or None.
     """
 
     def __init__(self, venue: Venue, device: torch.device, steps: int = 8, seed: int = 0,
                  fog: Fog | None = None, dtype: torch.dtype = torch.float32,
-                 max_pending: int = 16, compiled: bool = False, fog_step: int = 1):
+                 max_pending: int = 16, compiled: bool = False, fog_step: int = 1,
+                 store: ContributionStore | None = None):
         self.venue = venue
         self.fog_step = fog_step
         self.device = device
@@ -108,6 +142,9 @@ class ContributionCache:
         self.frames = 0
         self.light_frames = 0     # contributions rendered by the kernel
         self.updates = 0          # contributions read by the composite (a base's or a frame's)
+        self.store = store
+        if store is not None:
+            store.bind((id(venue), venue.name, str(device), steps, seed, repr(fog), dtype, compiled, fog_step))
 
     @property
     def bytes_held(self) -> int:
@@ -119,8 +156,10 @@ class ContributionCache:
         """(H, W, 3) float32 linear radiance of each look, in order (consecutive frames)."""
         return list(self.iter_render(looks))
 
-    def iter_render(self, looks: list[Look]):
-        """The images of :meth:`render` one at a time, so a long chunk never holds them all.
+    def iter_render(self, looks: list[Look], half: bool = False):
+        """The images of :meth:`render` one at a time, so a long chunk never holds them all;
+        with ``half``, (H, W, 3) float16 CPU tensors instead, as ``formats.exr.to_half`` would
+        make of them (clamped to +-65504), for the files, with no float32 image in between.
 
         Frames go in *spans*: the fixtures lit at a span's first frame that stay exactly as
         they are through it (geometry and colour x intensity) are summed once into the span's
@@ -142,16 +181,24 @@ class ContributionCache:
                         self.updates += len(fixed)
                 lit = [l for l in varying if l in states[f] and any(states[f][l][1])]
                 image = composite([self.units[l] for l in lit], [states[f][l][1] for l in lit], self.base,
-                                  self.shape)
+                                  self.shape, half=half)
                 self.updates += len(lit)
                 self.frames += 1
-                yield image.cpu().numpy()
-            # a unit kept from a batch of several frames would keep the whole batch alive
-            for l, u in self.units.items():
-                if u.untyped_storage().nbytes() > u.numel() * u.element_size():
-                    self.units[l] = u.clone()
+                if f == stop - 1:
+                    self._unbatch(last=stop == len(looks))
+                yield image.cpu() if half else image.cpu().numpy()
             start = stop
-        self.base = None
+
+    def _unbatch(self, last: bool) -> None:
+        """At a window's end: the units kept from batches of several frames copied out (a view
+        would keep its whole batch alive); at the last frame, the store given the units the chunk
+        ends with (before the last image is handed out: a caller need not run the iterator dry)."""
+        for l, u in self.units.items():
+            if u.untyped_storage().nbytes() > u.numel() * u.element_size():
+                self.units[l] = u.clone()
+        if last and self.store is not None:  # the state this unit ends in: where the next one starts
+            for l, u in self.units.items():
+                self.store.put(l, self.keys[l], u)
 
     # -- steps -----------------------------------------------------------------------
 
@@ -173,6 +220,9 @@ class ContributionCache:
                 if not any(rgb):
                     continue
                 if keys.get(l) != k and k not in pending.get(l, {}):
+                    if self.store is not None and self.store.get(l, k) is not None:
+                        keys[l] = k  # the last unit ended with it: taken from the store
+                        continue
                     new.append((l, k, state))
             if new and count + len(new) > self.max_pending and stop > start:
                 break
@@ -187,7 +237,11 @@ class ContributionCache:
         """The units of the frame's lit fixtures: a new geometry's from this window's renders."""
         for l, (k, rgb, _) in frame.items():
             if any(rgb) and self.keys.get(l) != k:
-                self.units[l] = rendered[(l, k)]
+                unit = rendered.get((l, k))
+                if unit is None:  # not rendered in this window: _window found it in the store
+                    unit = self.store.get(l, k)
+                    self.store.hits += 1
+                self.units[l] = unit
                 self.keys[l] = k
 
     @staticmethod

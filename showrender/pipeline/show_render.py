@@ -59,7 +59,7 @@ from showrender.errors import ShowrenderError
 from showrender.formats.atomic import TEMP_NAME, write_text_atomic
 from showrender.model.look import Look
 from showrender.model.show import PREVIEWS, Segment, Show
-from showrender.pipeline.cache import ContributionCache, resolve_dtype
+from showrender.pipeline.cache import ContributionCache, ContributionStore, resolve_dtype
 from showrender.pipeline.display import to_display
 from showrender.pipeline.playback import (
     DmxShow, TimelineSampler, describe_segments, fixture_models, open_timeline, split_states,
@@ -331,6 +331,9 @@ class Renderer:
         self.preview_caption = self.png and mode in ("previews", "both")
         self.light_frames = 0
         self.cache_bytes = 0
+        # the fixtures' contributions a unit ends with, for the next unit this process renders
+        # (pipeline/cache.py: the same pixels as a cold start, without rendering them again)
+        self.store = ContributionStore()
         self.compiled = False
         self.march = "eager"  # eager | compiled (torch.compile) | fused (the C++ kernel)
 
@@ -504,7 +507,7 @@ class Renderer:
         jobs = [(c, i) for c in unit for i in ([c.start] if c.still else range(c.start, c.stop))]
         looks = [look for c, i in jobs for look in self.frame_looks(c, i)]
         cache = ContributionCache(prep.venue, self.device, self.steps, self.show.render.seed, self.show.fog,
-                                  self.dtype, compiled=self.compiled, fog_step=self.fog_step)
+                                  self.dtype, compiled=self.compiled, fog_step=self.fog_step, store=self.store)
         written = 0
 
         def write(job) -> None:
@@ -515,10 +518,13 @@ class Renderer:
         writer = WriteAhead(write, depth)
         with split_threads(*self.thread_split(depth)):
             try:
-                for (chunk, i), img in zip(jobs, self._frames(cache.iter_render(looks), jobs)):
+                # half once, here beside the kernel, for the EXR and the display alike: written by the
+                # cache's composite itself when a frame is one look (no float32 image in between)
+                one_look = self.samples == 1
+                frames = cache.iter_render(looks, half=True) if one_look else self._frames(cache.iter_render(looks), jobs)
+                for (chunk, i), img in zip(jobs, frames):
                     self.cache_bytes = max(self.cache_bytes, cache.bytes_held)
-                    # half once, here beside the kernel (torch's threads), for the EXR and the display alike
-                    for done in writer.put((chunk, i, to_half(img))):
+                    for done in writer.put((chunk, i, img if one_look else to_half(img))):
                         if on_image is not None:
                             on_image(done[0], done[1])
                 for done in writer.finish():

@@ -44,3 +44,23 @@ def test_no_unit_is_black_and_bad_inputs_are_refused():
     with pytest.raises(ValueError, match="float32 base"):
         composite([a], [(1, 1, 1)], a.half())
     assert fused_composite._build() is not None
+
+
+def test_half_out_is_the_float32_sum_clamped_and_rounded_as_to_half_makes_it(monkeypatch):
+    from showrender.formats.exr import to_half
+
+    gen = torch.Generator().manual_seed(9)
+    units = [torch.randn((33, 47, 3), generator=gen) * 3e4 for _ in range(3)]  # past the half range
+    units.append(torch.randn((33, 47, 3), generator=gen) * 1e-6)  # half's subnormals
+    units[0][0, 0, 0] = float("nan")
+    rgb = [(1.0, 0.5, 2.0), (0.25, 1.0, 1.0), (0.0, 0.0, 3.0), (1.0, 1.0, 1.0)]
+    for parts in (units, units[3:]):
+        full = composite(parts, rgb[-len(parts):])
+        got = composite(parts, rgb[-len(parts):], half=True)
+        assert got.dtype == torch.float16
+        assert torch.equal(got.view(torch.int16), to_half(full).view(torch.int16))  # bit for bit, NaN too
+    fused = composite(units, rgb, half=True)
+    monkeypatch.setenv("SHOWRENDER_NO_FUSED_COMPOSITE", "1")
+    fallback = composite(units, rgb, half=True)
+    assert fallback.dtype == torch.float16 and torch.equal(fallback.isnan(), fused.isnan())
+    assert torch.allclose(fallback.float().nan_to_num(), fused.float().nan_to_num(), rtol=1e-3, atol=0)

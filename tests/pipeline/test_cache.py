@@ -8,7 +8,7 @@ import torch
 
 from image_compare import assert_images_close
 from showrender.model.look import Fog, LightState, Look
-from showrender.pipeline.cache import ContributionCache
+from showrender.pipeline.cache import ContributionCache, ContributionStore
 from showrender.pipeline.render import load_venue, render_looks
 from synthetic import make_floor_venue
 
@@ -132,3 +132,21 @@ def test_cached_fog_at_half_size_equals_uncached(venue):
     for got, want, exact in zip(cache.render(looks), reference, full):
         assert_images_close(got, want, torch.float32)
         assert not np.allclose(got, exact, rtol=1e-5, atol=1e-6)  # the fog was marched at half size
+
+
+def test_a_store_hands_the_next_unit_what_the_last_one_ended_with_bit_for_bit(venue):
+    looks = _fades()
+    first, second = looks[:20], looks[20:]
+    store = ContributionStore()
+    frames = ContributionCache(venue, torch.device("cpu"), steps=4, fog=looks[0].fog, store=store).iter_render(first)
+    for _ in first:  # as the renderer takes them (zip with its frames): the iterator is never run dry
+        next(frames)
+    assert sorted(store.units) == [0, 1]  # L3 is still off at frame 19: nothing of it to keep
+    warm = ContributionCache(venue, torch.device("cpu"), steps=4, fog=looks[0].fog, store=store)
+    cold = ContributionCache(venue, torch.device("cpu"), steps=4, fog=looks[0].fog)
+    for got, want in zip(warm.render(second), cold.render(second)):
+        assert np.array_equal(got, want)  # the same pixels as a cold start, in whichever order units run
+    assert (warm.light_frames, cold.light_frames, store.hits) == (1, 3, 2)  # L1 and L2 from the store
+    assert sorted(store.units) == [0, 1, 2]
+    ContributionCache(venue, torch.device("cpu"), steps=2, fog=looks[0].fog, store=store)
+    assert store.units == {}  # other settings: nothing kept is theirs
