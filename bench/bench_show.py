@@ -179,16 +179,24 @@ def _clock():
 
 def _timed(fn, items, repeat: int = 3):
     """Best of ``repeat`` passes of ``fn`` over ``items``: (CPU ms, wall ms) per item, taken
-    from the pass with the least wall time (the machine is shared: the least-disturbed pass)."""
-    best = None
+    from the pass with the least CPU time (the machine is shared: the least-disturbed pass)."""
+    return _timed_together({"": fn}, items, repeat)[""]
+
+
+def _timed_together(fns: dict, items, repeat: int = 3) -> dict:
+    """:func:`_timed` of each of ``fns`` (name: function), their passes interleaved (pass 1 of
+    each, then pass 2 of each...), so that a change in the machine's load between them
+    weighs on all alike and their ratio holds."""
+    best: dict = {}
     for _ in range(repeat):
-        c0, w0 = _clock()
-        for item in items:
-            fn(item)
-        c1, w1 = _clock()
-        run = ((c1 - c0) / len(items) * 1000, (w1 - w0) / len(items) * 1000)
-        if best is None or run[1] < best[1]:
-            best = run
+        for name, fn in fns.items():
+            c0, w0 = _clock()
+            for item in items:
+                fn(item)
+            c1, w1 = _clock()
+            run = ((c1 - c0) / len(items) * 1000, (w1 - w0) / len(items) * 1000)
+            if name not in best or run[0] < best[name][0]:
+                best[name] = run
     return best
 
 
@@ -228,13 +236,13 @@ def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: to
     from showrender.pipeline.display import to_display
     from showrender.pipeline.show_render import Renderer, RenderOptions
 
-    from showrender.pipeline.frame_writes import kernel_threads
+    from showrender.pipeline.frame_writes import EXR_ZIP_LEVEL, kernel_threads
 
     torch.set_num_threads(kernel_threads())  # the render's split: the writer's core is not the kernel's
     print(f"frame writes, step by step: {count} fade frames per size, best of 3; CPU = the process's CPU time "
           f"(all threads), wall = elapsed; torch {torch.get_num_threads()} threads, load average "
           + " ".join(f"{x:.2f}" for x in os.getloadavg()))
-    print(f"{'size':>10} {'step':<26} {'CPU ms':>8} {'wall ms':>8} {'bytes':>10}")
+    print(f"{'size':>10} {'step':<32} {'CPU ms':>8} {'wall ms':>8} {'bytes':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         for width, height in sizes:
             images, kernel, prep, chunk = fade_frames(width, height, count, steps, device)
@@ -243,7 +251,7 @@ def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: to
             size = f"{width}x{height}"
 
             def row(step, t, nbytes=None):
-                print(f"{size:>10} {step:<26} {t[0]:8.1f} {t[1]:8.1f} {'' if nbytes is None else f'{nbytes:10.0f}'}",
+                print(f"{size:>10} {step:<32} {t[0]:8.1f} {t[1]:8.1f} {'' if nbytes is None else f'{nbytes:10.0f}'}",
                       flush=True)
 
             row(f"kernel (fog {steps}, 2 moving)", kernel)
@@ -254,32 +262,52 @@ def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: to
             png = Path(tmp) / "f.png"
             row("PNG (zlib 3, Sub)", _timed(lambda r: write_png(png, r), rgb8), png.stat().st_size)
             items = list(zip(halves, headers))
-            for threads in (1, 2):
-                OpenEXR.set_global_thread_count(threads)
-                for comp in COMPRESSIONS:
-                    exr = Path(tmp) / "f.exr"
-                    sizes_b = []
+            # each compression as the render writes it (ZIP at EXR_ZIP_LEVEL) on the one pool
+            # thread, ZIP at OpenEXR's default level beside it, and ZIP on two pool threads
+            ways = [(1, comp, EXR_ZIP_LEVEL if comp in ("zip", "zips") else None) for comp in COMPRESSIONS]
+            ways[1:1] = [(1, "zip", None)]
+            ways += [(2, "zip", EXR_ZIP_LEVEL), (2, "zip", None)]
+            exr = Path(tmp) / "f.exr"
+            sizes_b: dict = {}
 
-                    def one(item):
-                        write_exr(exr, item[0], header=item[1], compression=comp)
-                        sizes_b.append(exr.stat().st_size)
+            def way(threads, comp, level):
+                def one(item):
+                    OpenEXR.set_global_thread_count(threads)
+                    write_exr(exr, item[0], header=item[1], compression=comp, zip_level=level)
+                    sizes_b[(threads, comp, level)] = exr.stat().st_size
+                return one
 
-                    row(f"EXR {comp}, {threads} thread(s)", _timed(one, items), sum(sizes_b) / len(sizes_b))
+            found = _timed_together({w: way(*w) for w in ways}, items, repeat=5)
+            for (threads, comp, level), t in found.items():
+                name = f"EXR {comp}" + ("" if comp not in ("zip", "zips") else f" level {level or 4}")
+                row(f"{name}, {threads} thr", t, sizes_b[(threads, comp, level)])
             OpenEXR.set_global_thread_count(os.cpu_count() or 1)
 
-            def movie(frames):
-                w = VideoWriter(Path(tmp) / "m.mp4", width, height, FPS, "h264", 18)
-                for r in frames:
-                    w.write(r)
-                w.close()
-
-            # 60 frames (the fade's, cycled), so the encoder's start and flush are spread as in a show
+            # a unit's movie as the show writes it: the fade's 60 frames (cycled), then its
+            # hold's still repeated over the hold's 90 frames (3 s), which x264 encodes frame
+            # by frame; x264 as the render runs it (one thread) and on its own thread count
+            # (what libavcodec's default gives on this machine: the setting before)
             clip = (rgb8 * (60 // len(rgb8) + 1))[:60]
-            c0, w0 = _clock()
-            movie(clip)
-            c1, w1 = _clock()
-            row("H.264 (CRF 18, veryfast)", ((c1 - c0) / len(clip) * 1000, (w1 - w0) / len(clip) * 1000),
-                (Path(tmp) / "m.mp4").stat().st_size / len(clip))
+            best: dict = {}
+            for _ in range(3):  # interleaved, the least CPU of 3 kept
+                for label, threads in (("1 thread", None), ("auto threads", "0")):
+                    w = VideoWriter(Path(tmp) / "m.mp4", width, height, FPS, "h264", 18)
+                    if threads is not None:
+                        w.stream.options = {**w.stream.options, "threads": threads}
+                    c0, w0 = _clock()
+                    for r in clip:
+                        w.write(r)
+                    c1, w1 = _clock()
+                    w.write(rgb8[-1], repeat=90)
+                    w.close()
+                    c2, w2 = _clock()
+                    run = ((c1 - c0) / len(clip) * 1000, (w1 - w0) / len(clip) * 1000,
+                           (c2 - c1) / 90 * 1000, (w2 - w1) / 90 * 1000, (Path(tmp) / "m.mp4").stat().st_size)
+                    if label not in best or run[0] + run[2] * 1.5 < best[label][0] + best[label][2] * 1.5:
+                        best[label] = run
+            for label, run in best.items():
+                row(f"H.264 fade, {label}", run[:2])
+                row(f"H.264 hold repeat, {label}", run[2:4], run[4])
 
 
 def write_split(size: tuple[int, int], frames: int, moving: int, steps: int, device: torch.device,
@@ -323,20 +351,22 @@ def write_split(size: tuple[int, int], frames: int, moving: int, steps: int, dev
     set_threads(None)
 
 
-def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int = 1_440) -> None:
+def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int = 1_440,
+                levels: tuple[int, ...] = (1, 2, 3, 4, 6, 9)) -> None:
     """Bytes and write time per compression on real rendered frames: every ``every``-th EXR
     of each render folder (holds and fade frames apart) read back and written again with
-    each compression, and a 2-hour show's total (``fades`` fade frames and ``holds`` hold
-    stills, as the benchmark show's composition gives) at the folder's size and at 1280x720
-    (bytes scaled by the pixel count)."""
+    each compression (ZIP at each of ``levels``), and a 2-hour show's total (``fades`` fade
+    frames and ``holds`` hold stills, as the benchmark show's composition gives) at the
+    folder's size and at 1280x720 (bytes scaled by the pixel count)."""
     import os
 
     from showrender.formats.exr import COMPRESSIONS, read_exr, read_exr_header, to_half, write_exr
 
+    from showrender.formats.exr import set_threads, zip_level_settable
+
     print(f"EXR bytes and write time per compression on rendered frames (every {every}-th), OpenEXR pool as the "
           f"render sets it beside the writer (1 thread); 2-hour show = {fades} fade frames + {holds} hold stills; "
-          f"load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
-    from showrender.formats.exr import set_threads
+          f"ZIP level settable: {zip_level_settable()}; load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
     set_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
@@ -355,19 +385,30 @@ def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int
             to_hd = 1280 * 720 / (w * h)
             print(f"{'compression':>11} {'hold MB':>8} {'fade MB':>8} {'CPU ms':>7} {'wall ms':>8} "
                   f"{'GB/2h here':>10} {'GB/2h 720p':>10}   ({w}x{h})")
-            for comp in COMPRESSIONS:
+            # ZIP at each deflate level, then the other compressions; the levels two rounds,
+            # interleaved, the least CPU of the two kept (the machine is shared)
+            ways = [("zip", level) for level in levels] * 2 + [(comp, None) for comp in COMPRESSIONS if comp != "zip"]
+            found: dict = {}
+            for comp, level in ways:
                 sizes = {k: [] for k in kinds}
                 c0, w0 = _clock()
                 for kind, items in images.items():
                     for n, (half, header) in enumerate(items):
-                        out = write_exr(Path(tmp) / f"{kind}{n}.exr", half, header=header, compression=comp)
+                        out = write_exr(Path(tmp) / f"{kind}{n}.exr", half, header=header, compression=comp,
+                                        zip_level=level)
                         sizes[kind].append(out.stat().st_size)
                 c1, w1 = _clock()
                 count = sum(len(v) for v in sizes.values())
+                cpu = (c1 - c0) / count * 1000
+                if (comp, level) in found and found[(comp, level)][0] <= cpu:
+                    continue
+                found[(comp, level)] = (cpu, (w1 - w0) / count * 1000, sizes)
+            for (comp, level), (cpu, wall, sizes) in found.items():
                 mb = {k: (sum(v) / len(v) / 1e6 if v else 0.0) for k, v in sizes.items()}
                 total = (mb["fade"] * fades + mb["hold"] * holds) / 1000
-                print(f"{comp:>11} {mb['hold']:8.3f} {mb['fade']:8.3f} {(c1 - c0) / count * 1000:7.1f} "
-                      f"{(w1 - w0) / count * 1000:8.1f} {total:10.1f} {total * to_hd:10.1f}", flush=True)
+                name = comp if level is None else f"{comp} {level}"
+                print(f"{name:>11} {mb['hold']:8.3f} {mb['fade']:8.3f} {cpu:7.1f} "
+                      f"{wall:8.1f} {total:10.1f} {total * to_hd:10.1f}", flush=True)
             pngs = sorted((folder / "frames").glob("*.png"))[::every]
             if pngs:
                 mb_png = sum(p.stat().st_size for p in pngs) / len(pngs) / 1e6
@@ -412,10 +453,13 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
             print(f"warning: {note}")
         keep_freed_memory()  # as render_show's units run
         c0, w0, t0 = time.process_time(), time.perf_counter(), time.thread_time()
+        closing = 0.0
         for unit in units:  # each unit its movie segment, joined at the end, as render_show does
             segment = movie.segment(unit, "")
             renderer.render(unit, segment)
-            segment.close()
+            t1 = time.perf_counter()
+            segment.close()  # x264's last frames, in the kernel's thread
+            closing += time.perf_counter() - t1
         movie.join(units, [""] * len(units))
         cpu, wall, mine = time.process_time() - c0, time.perf_counter() - w0, time.thread_time() - t0
         split = renderer.thread_split(2 if ahead is None else ahead)
@@ -428,6 +472,8 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
           f"{cpu:.1f} s CPU ({mine:.1f} s kernel thread, {rest:.1f} s writing threads); load average "
           + " ".join(f"{x:.2f}" for x in load0) + " before, " + " ".join(f"{x:.2f}" for x in os.getloadavg())
           + " after")
+    print(f"the kernel's thread waited on the writer {renderer.writer_wait_s:.1f} s of the {wall:.1f} s wall "
+          f"(a full queue, each unit's last files) and closed the movie segments in {closing:.1f} s")
     print(f"2-hour show ({SHOW_FRAMES} frames): {wall * scale:.2f} h wall at this load; CPU {cpu * scale:.2f} h "
           f"(kernel thread {mine * scale:.2f} h, writing {rest * scale:.2f} h), so on the idle 2-core machine at "
           f"least {max(mine, rest, cpu / 2) * scale:.2f} h")
@@ -560,10 +606,13 @@ def main() -> None:
         movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
         t0 = time.perf_counter()
         units = plan_units([Chunk(seg, seg.start, seg.stop) for seg in segs])
+        closing = 0.0
         for unit in units:  # each unit its movie segment, joined at the end, as render_show does
             segment = movie.segment(unit, "")
             renderer.render(unit, segment)
-            segment.close()
+            t1 = time.perf_counter()
+            segment.close()  # x264's last frames, in the kernel's thread
+            closing += time.perf_counter() - t1
         movie.join(units, [""] * len(units))
         t_files = time.perf_counter() - t0
     print(f"with files ({args.motion_samples} motion sample(s) per moving frame): "

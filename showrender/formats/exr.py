@@ -7,9 +7,11 @@ pixel type, compression and header attributes.
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,6 +29,7 @@ if TYPE_CHECKING:
 MAX_CHANNELS = 1024  # a multi-layer EXR of many AOVs has tens; the header's count is read before pixels
 COMPRESSIONS = ("zip", "zips", "piz", "dwaa", "dwab", "none")
 _COMPRESSION_NAMES = {"none": "NO"}
+ZIP_LEVELS = range(1, 10)  # deflate's levels; every one is standard ZIP that any EXR reader inflates
 
 
 def open_image(path: Path, kind: str = "image"):
@@ -118,6 +121,7 @@ def write_exr(
     half: bool = True,
     compression: str = "zip",
     channels: str = "RGB",
+    zip_level: int | None = None,
 ) -> Path:
     """Write linear pixels to an EXR file, atomically (temp file, then rename).
 
@@ -126,6 +130,9 @@ def write_exr(
         header: extra string/number attributes (look name, settings...).
         half: store float16 (else float32).
         compression: one of COMPRESSIONS.
+        zip_level: deflate level of ``zip``/``zips`` (one of ZIP_LEVELS; None: OpenEXR's
+            default, 4). Only the writer's effort changes: the file is the same standard
+            ZIP, decoded to the same pixels by every reader.
     """
     import OpenEXR
 
@@ -135,13 +142,20 @@ def write_exr(
         raise ValueError(f"expected (H, W, {len(channels)}) pixels, got {pixels.shape}")
     if compression not in COMPRESSIONS:
         raise FormatError(path, "compression", f"expected one of {', '.join(COMPRESSIONS)}, found {compression!r}")
+    if zip_level is not None and zip_level not in ZIP_LEVELS:
+        raise FormatError(path, "zip_level", f"expected {ZIP_LEVELS.start} to {ZIP_LEVELS.stop - 1}, found {zip_level!r}")
     if half:
-        # the planes by numpy, one thread: the render's writer thread calls this beside
-        # the kernel, and a torch copy here would start a second OpenMP team on its cores
-        planes = np.ascontiguousarray(to_half(pixels).numpy().transpose(2, 0, 1))
+        # numpy, one thread: the render's writer thread calls this beside the kernel, and a
+        # torch copy here would start a second OpenMP team on its cores
+        values = to_half(pixels).numpy()
     else:
-        planes = np.ascontiguousarray(np.moveaxis(np.asarray(pixels, dtype=np.float32), 2, 0))
-    chans = dict(zip(channels, planes))
+        values = np.asarray(pixels, dtype=np.float32)
+    if channels in ("RGB", "RGBA"):
+        # OpenEXR takes the interleaved (H, W, 3|4) array as it is (a stride per pixel): no
+        # copy into channel planes, and the same file byte for byte
+        chans = {channels: np.ascontiguousarray(values)}
+    else:
+        chans = dict(zip(channels, np.ascontiguousarray(np.moveaxis(values, 2, 0))))
     hdr: dict[str, Any] = {
         "compression": getattr(OpenEXR, f"{_COMPRESSION_NAMES.get(compression, compression.upper())}_COMPRESSION"),
         "type": OpenEXR.scanlineimage,
@@ -153,7 +167,7 @@ def write_exr(
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         _use_threads()
-        with OpenEXR.File(hdr, chans) as f:
+        with _zip_level(zip_level), OpenEXR.File(hdr, chans) as f:
             f.write(str(tmp))
         os.replace(tmp, path)
     except (OSError, RuntimeError) as err:
@@ -162,6 +176,49 @@ def write_exr(
         reason = getattr(err, "strerror", None) or str(err).strip().splitlines()[0]
         raise FormatError(path, None, f"cannot write EXR: {reason}") from None
     return path
+
+
+_ZIP_LEVEL_LOCK = threading.Lock()
+
+
+@functools.cache
+def _zip_level_function():
+    """OpenEXR's ``exr_set_default_zip_compression_level`` (its C API, exported by the Python
+    binding's library, which has no Python call for the level), or None where this build
+    does not export it."""
+    import ctypes
+
+    import OpenEXR
+
+    try:
+        fn = ctypes.CDLL(OpenEXR.__file__).exr_set_default_zip_compression_level
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes, fn.restype = [ctypes.c_int], None
+    return fn
+
+
+def zip_level_settable() -> bool:
+    """Whether this OpenEXR build lets :func:`write_exr` choose the ZIP level (else its default, 4)."""
+    return _zip_level_function() is not None
+
+
+@contextmanager
+def _zip_level(level: int | None):
+    """OpenEXR's ZIP level for the file written in the block. The level is the library's
+    process-wide default, which a file's header reads as it is made, so it is set under a
+    lock and put back after the file (any other OpenEXR writer in the process keeps the
+    library's own default). Without the C call: the library's default, the same format."""
+    fn = _zip_level_function() if level is not None else None
+    if fn is None:
+        yield
+        return
+    with _ZIP_LEVEL_LOCK:
+        fn(level)
+        try:
+            yield
+        finally:
+            fn(-1)  # -1: the library's own default
 
 
 def read_exr_header(path: str | Path) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import os
 import queue
 import threading
+import time
 from contextlib import contextmanager
 from typing import Callable, Generic, TypeVar
 
@@ -38,6 +39,10 @@ WRITE_AHEAD = 2
 # thread measured no slower than the writer compressing itself, and a larger pool takes
 # the kernel's cores); the serial loop keeps one pool thread per core, as before.
 EXR_THREADS_AHEAD = 1
+# The deflate level of a frame's EXR (ZIP): 1 instead of OpenEXR's 4 costs a third less
+# CPU per 1280x720 fade frame for 1.8 % more bytes (docs/show.md, "Frame writes"); the file
+# is the same lossless, standard ZIP EXR, the pixels bit for bit the same.
+EXR_ZIP_LEVEL = 1
 
 _STOP = object()
 
@@ -91,6 +96,7 @@ class WriteAhead(Generic[Item]):
     def __init__(self, write: Callable[[Item], None], depth: int = WRITE_AHEAD, name: str = "showrender-writer"):
         self.write = write
         self.depth = depth
+        self.waited_s = 0.0  # seconds the caller spent waiting on the writer (a full queue, finish())
         self.error: BaseException | None = None
         self._done: list[Item] = []
         self._lock = threading.Lock()
@@ -136,20 +142,27 @@ class WriteAhead(Generic[Item]):
             self.write(item)
             return [item]
         self._raise()
-        while True:
-            try:
-                self._queue.put(item, timeout=0.5)
-                break
-            except queue.Full:  # the writer is busy (or stuck on a slow disk): look at it again
-                self._raise()
+        try:
+            self._queue.put_nowait(item)
+        except queue.Full:  # the kernel is ahead: it waits for the writer
+            t0 = time.perf_counter()
+            while True:
+                try:
+                    self._queue.put(item, timeout=0.5)
+                    break
+                except queue.Full:  # the writer is busy (or stuck on a slow disk): look at it again
+                    self._raise()
+            self.waited_s += time.perf_counter() - t0
         return self._finished()
 
     def finish(self) -> list[Item]:
         """Wait for every queued write; raises the writer's error if one failed. Returns the
         items finished since the last call."""
         if self._thread is not None and self._thread.is_alive():
+            t0 = time.perf_counter()
             self._queue.put(_STOP)
             self._thread.join()
+            self.waited_s += time.perf_counter() - t0
         self._raise()
         return self._finished()
 

@@ -334,6 +334,7 @@ class Renderer:
         # the fixtures' contributions a unit ends with, for the next unit this process renders
         # (pipeline/cache.py: the same pixels as a cold start, without rendering them again)
         self.store = ContributionStore()
+        self.writer_wait_s = 0.0  # wall seconds the kernel's thread waited on the writer thread
         self.compiled = False
         self.march = "eager"  # eager | compiled (torch.compile) | fused (the C++ kernel)
 
@@ -532,6 +533,7 @@ class Renderer:
                         on_image(done[0], done[1])
             finally:
                 writer.abort()  # Ctrl-C or a kernel error: the writer stops before we go on
+                self.writer_wait_s += writer.waited_s
         self.light_frames += cache.light_frames
         return written
 
@@ -553,6 +555,7 @@ class Renderer:
         returns the EXRs written (1). A write error is one line saying what is safe."""
         from showrender.formats.display_image import write_png
         from showrender.formats.exr import write_exr
+        from showrender.pipeline.frame_writes import EXR_ZIP_LEVEL
 
         name = hold_name(chunk.segment) if chunk.still else frame_name(i)
         exr, png = self.out / f"{name}.exr", self.out / f"{name}.png"
@@ -561,7 +564,8 @@ class Renderer:
             rgb8 = to_display(half, self.show.exposure_ev) if (png_too or movie is not None) else None
             if png_too:
                 write_png(png, _caption(rgb8, caption_text(chunk, i, self.prep.fps)) if self.preview_caption else rgb8)
-            write_exr(exr, half, header=self.header(chunk, i, fingerprint), half=True, compression=self.compression)
+            write_exr(exr, half, header=self.header(chunk, i, fingerprint), half=True, compression=self.compression,
+                      zip_level=EXR_ZIP_LEVEL)
             if movie is not None:
                 movie.add(chunk, i, rgb8)
         except ShowrenderError as err:

@@ -273,3 +273,24 @@ def test_a_compression_by_another_name_is_one_line_naming_the_choices(tmp_path):
     assert r.exit_code == 2 and "'fades' is not one of 'holds', 'all', 'none'" in r.output
     with pytest.raises(ShowrenderError, match="compression: expected one of zip, zips, piz, dwaa, dwab, none"):
         write_exr(tmp_path / "x.exr", np.zeros((2, 2, 3), np.float32), compression="dwa")
+
+
+def test_frames_are_zip_at_the_render_level_standard_and_bit_exact(tmp_path):
+    """A show's EXRs are ZIP at EXR_ZIP_LEVEL (1: a third less CPU than OpenEXR's 4), the
+    same standard ZIP: a frame read back (by OpenImageIO) and written again at that level
+    with its header is byte for byte the rendered file; at OpenEXR's default it is not."""
+    from showrender.pipeline.frame_writes import EXR_ZIP_LEVEL
+
+    assert EXR_ZIP_LEVEL == 1
+    show = make_project(tmp_path / "p", CUES, width=160, height=96, fog=FOG)
+    out = render(show, tmp_path / "out").out
+    frame = sorted((out / "frames").glob("*.exr"))[3]
+    pixels, names = read_exr(frame)
+    assert names == ["R", "G", "B"]
+    header = {k: v for k, v in read_exr_header(frame).items() if k.startswith("showrender:") or k == "timeCode"}
+    again = write_exr(tmp_path / "again.exr", pixels, header=header, zip_level=EXR_ZIP_LEVEL)
+    assert again.read_bytes() == frame.read_bytes()
+    default = write_exr(tmp_path / "default.exr", pixels, header=header)
+    assert default.read_bytes() != frame.read_bytes() and default.stat().st_size < frame.stat().st_size
+    assert np.array_equal(read_exr(default)[0], pixels)
+

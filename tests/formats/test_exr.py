@@ -1,0 +1,83 @@
+"""EXR writes: ZIP at each deflate level stays the standard, lossless ZIP every reader decodes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from showrender.errors import FormatError
+from showrender.formats.exr import ZIP_LEVELS, read_exr, read_exr_header, write_exr, zip_level_settable
+
+
+def _image(h: int = 128, w: int = 256, channels: int = 3) -> np.ndarray:
+    """(h, w, channels) float32, a lit-stage-like mix of smooth gradients, highlights and noise."""
+    rng = np.random.default_rng(7)
+    y, x = np.mgrid[0:h, 0:w]
+    base = [np.exp(np.sin(x / 9.0) * 3), np.exp(np.cos(y / 6.0) * 2), 0.05 + x * y / (h * w), 1.0 + 0 * x]
+    img = np.stack(base[:channels], -1).astype(np.float32)
+    return img + rng.random(img.shape).astype(np.float32) * 0.02
+
+
+def test_every_zip_level_is_standard_zip_and_bit_exact(tmp_path):
+    import OpenEXR
+
+    assert zip_level_settable()  # the binding in ci/constraints.txt exports OpenEXR's C call for it
+    img = _image()
+    half = img.astype(np.float16)
+    sizes = {}
+    for level in (*ZIP_LEVELS, None):
+        path = write_exr(tmp_path / f"l{level}.exr", img, header={"showrender:x": "y"}, zip_level=level)
+        back, names = read_exr(path)  # OpenImageIO's own OpenEXR
+        assert names == ["R", "G", "B"] and np.array_equal(back, half.astype(np.float32))
+        with OpenEXR.File(str(path), separate_channels=True) as f:  # and the binding's
+            assert f.header()["compression"] == OpenEXR.ZIP_COMPRESSION
+            assert np.array_equal(f.channels()["R"].pixels.view(np.uint16), half[:, :, 0].view(np.uint16))
+        assert read_exr_header(path)["showrender:x"] == "y"
+        sizes[level] = path.stat().st_size
+    # None is OpenEXR's own default, 4; the level changes the bytes (1 is faster and larger)
+    assert (tmp_path / "lNone.exr").read_bytes() == (tmp_path / "l4.exr").read_bytes()
+    assert sizes[1] > sizes[4] >= sizes[9]
+    # a level is only for its file: OpenEXR's default is back after it, for its other writers too
+    write_exr(tmp_path / "a.exr", img, zip_level=9)
+    with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
+                       "showrender:x": "y"}, {"RGB": half}) as f:
+        f.write(str(tmp_path / "direct.exr"))
+    assert (tmp_path / "direct.exr").read_bytes() == (tmp_path / "l4.exr").read_bytes()
+
+
+def test_zips_takes_the_level_too_and_other_compressions_ignore_it(tmp_path):
+    img = _image()
+    one = write_exr(tmp_path / "s1.exr", img, compression="zips", zip_level=1).read_bytes()
+    four = write_exr(tmp_path / "s4.exr", img, compression="zips").read_bytes()
+    assert len(one) > len(four)
+    piz = [write_exr(tmp_path / f"p{lv}.exr", img, compression="piz", zip_level=lv).read_bytes() for lv in (1, 9)]
+    assert piz[0] == piz[1]
+
+
+def test_a_zip_level_outside_deflates_is_one_line(tmp_path):
+    for bad in (0, 10, -1):
+        with pytest.raises(FormatError, match=rf"zip_level: expected 1 to 9, found {bad}"):
+            write_exr(tmp_path / "x.exr", _image(4, 4), zip_level=bad)
+    assert not (tmp_path / "x.exr").exists()
+
+
+def test_interleaved_pixels_give_the_same_file_as_channel_planes(tmp_path):
+    """RGB and RGBA go to OpenEXR as the (H, W, C) array itself, without a copy into
+    planes: the file is byte for byte the one channel planes give, from any layout."""
+    import OpenEXR
+
+    for channels in ("RGB", "RGBA"):
+        img = _image(channels=len(channels))
+        half = img.astype(np.float16)
+        with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, "n": 3},
+                          dict(zip(channels, np.ascontiguousarray(half.transpose(2, 0, 1))))) as f:
+            f.write(str(tmp_path / "planes.exr"))
+        wide = np.zeros((img.shape[0], img.shape[1] * 2, len(channels)), np.float32)
+        wide[:, ::2] = img  # a strided view, not contiguous
+        for pixels in (img, half, wide[:, ::2]):
+            path = write_exr(tmp_path / "w.exr", pixels, header={"n": 3}, channels=channels)
+            assert path.read_bytes() == (tmp_path / "planes.exr").read_bytes(), channels
+    # one channel (a distance map's Z) still goes as its plane
+    z = write_exr(tmp_path / "z.exr", _image()[:, :, :1], channels="Z", half=False)
+    back, names = read_exr(z)
+    assert names == ["Z"] and np.array_equal(back[:, :, 0], _image()[:, :, 0])
