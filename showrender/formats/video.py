@@ -53,6 +53,26 @@ def fps_fraction(fps: float) -> Fraction:
     return Fraction(fps).limit_denominator(1001)
 
 
+def encoder_options(codec: str, crf: int, width: int) -> dict[str, str]:
+    """The encoder's options for ``codec`` at constant rate factor ``crf`` and a picture
+    ``width`` pixels wide (even): what every segment of a movie must share.
+
+    x264 runs on one thread: its output depends on its thread count, which by default
+    follows the machine's cores, so a segment encoded by a Dask worker on another machine
+    would not be the in-process render's bytes; one thread is also the least CPU per frame
+    (frame threads cost x264 7 % or more CPU here, and 2-12 % more bytes at the same CRF:
+    docs/show.md, "Frame writes"), and the render's writer thread is where it runs.
+    """
+    if codec == "h264":
+        return {"crf": str(crf), "preset": "veryfast", "threads": "1"}
+    if codec == "hevc10":
+        params = "log-level=error:colorprim=bt709:transfer=bt709:colormatrix=bt709"
+        if width < X265_SIMD_MIN_WIDTH:
+            params += ":asm=0"
+        return {"crf": str(crf), "preset": "veryfast", "x265-params": params}
+    return {"profile": "3"}  # ProRes 422 HQ
+
+
 class VideoWriter:
     """Append (H, W, 3) uint8 sRGB frames; ``close`` finishes the file and renames it."""
 
@@ -79,15 +99,7 @@ class VideoWriter:
             ctx = self.stream.codec_context
             ctx.color_primaries = ctx.color_trc = ctx.colorspace = _BT709
             ctx.color_range = 1  # MPEG (limited)
-            if codec == "h264":
-                self.stream.options = {"crf": str(crf), "preset": "veryfast"}
-            elif codec == "hevc10":
-                params = "log-level=error:colorprim=bt709:transfer=bt709:colormatrix=bt709"
-                if self.width < X265_SIMD_MIN_WIDTH:
-                    params += ":asm=0"
-                self.stream.options = {"crf": str(crf), "preset": "veryfast", "x265-params": params}
-            else:
-                self.stream.options = {"profile": "3"}  # ProRes 422 HQ
+            self.stream.options = encoder_options(codec, crf, self.width)
             for k, v in (metadata or {}).items():
                 self.container.metadata[k] = v
         except (OSError, av.FFmpegError) as err:

@@ -651,7 +651,14 @@ class Movie:
     def segment_path(self, unit: list[Chunk], fingerprint: str) -> Path:
         import hashlib
 
-        key = hashlib.sha256(json.dumps([fingerprint, self.codec, self.crf, self.caption]).encode()).hexdigest()[:16]
+        from showrender.formats.video import encoder_options
+
+        # the encoder's options too: a segment another setting encoded (x264 on the machine's
+        # thread count, before) is encoded again rather than joined to these
+        width = self.prep.venue.width + self.prep.venue.width % 2
+        options = encoder_options(self.codec, self.crf, width)
+        key = hashlib.sha256(json.dumps([fingerprint, self.codec, self.crf, self.caption, options]).encode()
+                             ).hexdigest()[:16]
         return self.out / "segments" / f"u{unit[0].start:06d}-{unit[-1].stop - 1:06d}.{key}{self.suffix}"
 
     def segment(self, unit: list[Chunk], fingerprint: str) -> MovieSegment:

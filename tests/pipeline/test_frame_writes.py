@@ -294,3 +294,34 @@ def test_frames_are_zip_at_the_render_level_standard_and_bit_exact(tmp_path):
     assert default.read_bytes() != frame.read_bytes() and default.stat().st_size < frame.stat().st_size
     assert np.array_equal(read_exr(default)[0], pixels)
 
+
+def test_the_movie_is_the_same_bytes_on_any_number_of_cores(tmp_path):
+    """x264 runs on one thread, so a segment encoded by a worker with other cores (here: this
+    process on one core, then on two) is byte for byte the same; with x264's own thread
+    count (the machine's cores, the setting before) the bytes differed."""
+    import os
+
+    from showrender.formats.video import VideoWriter, encoder_options
+
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if len(cores) < 2:
+        pytest.skip("needs 2 usable cores to compare")
+    assert encoder_options("h264", 18, 320)["threads"] == "1"
+    rng = np.random.default_rng(0)
+    y, x = np.mgrid[0:180, 0:320]
+    frames = [np.clip(np.stack([(x * 1.5 + k * 3) % 255, (y * 2 + k) % 255, (x + y + 5 * k) % 255], -1)
+                      + rng.integers(0, 30, (180, 320, 3)), 0, 255).astype(np.uint8) for k in range(30)]
+
+    def encode(cpus: set[int]) -> bytes:
+        before = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, cpus)  # x264 counts the cores it may use as the encoder opens
+        try:
+            w = VideoWriter(tmp_path / "m.mp4", 320, 180, 30, "h264", 18)
+            for f in frames:
+                w.write(f)
+            w.write(frames[-1], repeat=20)
+            return w.close().read_bytes()
+        finally:
+            os.sched_setaffinity(0, before)
+
+    assert encode({cores[0]}) == encode(set(cores[:2]))
