@@ -37,7 +37,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from showrender.kernel.fused_composite import composite
+from showrender.kernel.fused_composite import composite, segment_mask
 from showrender.kernel.relight import relight
 from showrender.model.look import Fog, LightState, Look
 from showrender.pipeline.looks import beam_params, fog_params, light_slots
@@ -86,7 +86,7 @@ class ContributionStore:
 
     def __init__(self) -> None:
         self.context: tuple | None = None
-        self.units: dict[int, tuple[tuple, torch.Tensor]] = {}
+        self.units: dict[int, tuple[tuple, torch.Tensor, torch.Tensor | None]] = {}
         self.hits = 0
 
     def bind(self, context: tuple) -> None:
@@ -95,12 +95,13 @@ class ContributionStore:
             self.units.clear()
             self.context = context
 
-    def get(self, light: int, key: tuple) -> torch.Tensor | None:
+    def get(self, light: int, key: tuple) -> tuple[torch.Tensor, torch.Tensor | None] | None:
+        """(unit, its segment mask) of ``light`` if its last geometry is ``key``, else None."""
         entry = self.units.get(light)
-        return entry[1] if entry is not None and entry[0] == key else None
+        return entry[1:] if entry is not None and entry[0] == key else None
 
-    def put(self, light: int, key: tuple, unit: torch.Tensor) -> None:
-        self.units[light] = (key, unit)
+    def put(self, light: int, key: tuple, unit: torch.Tensor, mask: torch.Tensor | None) -> None:
+        self.units[light] = (key, unit, mask)
 
 
 class ContributionCache:
@@ -137,6 +138,7 @@ class ContributionCache:
         self.shape = (venue.height, venue.width, 3)
         # unit contribution (H, W, 3) of each venue light for its geometry self.keys[l]
         self.units: dict[int, torch.Tensor] = {}
+        self.masks: dict[int, torch.Tensor | None] = {}  # fused_composite.segment_mask of each unit
         self.keys: dict[int, tuple] = {}
         self.base: torch.Tensor | None = None  # the sum of the fixtures fixed over the current span
         self.frames = 0
@@ -177,11 +179,12 @@ class ContributionCache:
                     span_end, fixed, varying = self._span(states, f)
                     self.base = None
                     if fixed:
-                        self.base = composite([self.units[l] for l in fixed], [states[f][l][1] for l in fixed])
+                        self.base = composite([self.units[l] for l in fixed], [states[f][l][1] for l in fixed],
+                                              masks=[self.masks[l] for l in fixed])
                         self.updates += len(fixed)
                 lit = [l for l in varying if l in states[f] and any(states[f][l][1])]
                 image = composite([self.units[l] for l in lit], [states[f][l][1] for l in lit], self.base,
-                                  self.shape, half=half)
+                                  self.shape, half=half, masks=[self.masks[l] for l in lit])
                 self.updates += len(lit)
                 self.frames += 1
                 if f == stop - 1:
@@ -198,7 +201,7 @@ class ContributionCache:
                 self.units[l] = u.clone()
         if last and self.store is not None:  # the state this unit ends in: where the next one starts
             for l, u in self.units.items():
-                self.store.put(l, self.keys[l], u)
+                self.store.put(l, self.keys[l], u, self.masks[l])
 
     # -- steps -----------------------------------------------------------------------
 
@@ -239,9 +242,10 @@ class ContributionCache:
             if any(rgb) and self.keys.get(l) != k:
                 unit = rendered.get((l, k))
                 if unit is None:  # not rendered in this window: _window found it in the store
-                    unit = self.store.get(l, k)
+                    self.units[l], self.masks[l] = self.store.get(l, k)
                     self.store.hits += 1
-                self.units[l] = unit
+                else:  # the runs of pixels its beam leaves dark, skipped by every composite it is in
+                    self.units[l], self.masks[l] = unit, segment_mask(unit)
                 self.keys[l] = k
 
     @staticmethod

@@ -64,3 +64,29 @@ def test_half_out_is_the_float32_sum_clamped_and_rounded_as_to_half_makes_it(mon
     fallback = composite(units, rgb, half=True)
     assert fallback.dtype == torch.float16 and torch.equal(fallback.isnan(), fused.isnan())
     assert torch.allclose(fallback.float().nan_to_num(), fused.float().nan_to_num(), rtol=1e-3, atol=0)
+
+
+@pytest.mark.parametrize("shape,dtype", [((37, 53, 3), torch.float32), ((48, 1280, 3), torch.float16)])
+def test_runs_of_dark_pixels_are_skipped_with_the_same_sum(shape, dtype):
+    from showrender.kernel.fused_composite import segment_mask
+
+    gen = torch.Generator().manual_seed(11)
+    units = []
+    for k in range(4):  # a beam's patch each, the rest exact zeros; one unit all dark
+        u = torch.zeros(shape)
+        if k < 3:
+            u[3 * k: 3 * k + 9, 5 + 7 * k: 31 + 9 * k] = torch.rand((9, 26 + 2 * k, 3), generator=gen) * 2
+        units.append(u.to(dtype))
+    units[0][0, -1, 2] = float("nan")  # the last pixel of a partial run of 16: not dark
+    masks = [segment_mask(u) for u in units]
+    pixels = shape[0] * shape[1]
+    assert all(m.shape == (-(-pixels // 16),) for m in masks)
+    assert int(masks[3].sum()) == 0 and 0 < int(masks[1].sum()) < masks[1].numel() // 2
+    rgb = [(1.0, 0.5, 0.25), (2.0, 1.0, 1.0), (0.5, 0.5, 3.0), (1.0, 1.0, 1.0)]
+    base = torch.rand(shape, generator=gen)
+    for half in (False, True):
+        want = composite(units, rgb, base, half=half)
+        got = composite(units, rgb, base, half=half, masks=masks)
+        assert torch.equal(got.view(torch.int16 if half else torch.int32), want.view(torch.int16 if half else torch.int32))
+    wrong = composite(units, rgb, base, masks=[torch.zeros_like(m) for m in masks])  # masks are trusted
+    assert torch.equal(wrong, base)
