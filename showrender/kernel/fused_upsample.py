@@ -153,13 +153,14 @@ def _tile_layout(guide: UpsampleGuide, edge: int) -> tuple[torch.Tensor, torch.T
         rows = torch.arange(ty * edge).clamp_max(height - 1)  # the grid padded with its last row/column
         cols = torch.arange(tx * edge).clamp_max(width - 1)
 
-        def per_tile(v, reduce):  # (4, P) -> (T,) over each image tile's pixels and the 4 samples
-            v = reduce(v.reshape(4, height, width), 0)
+        def per_tile(v):  # (4, P) -> (T,) the largest over each image tile's pixels and the 4 samples
+            v = v.reshape(4, height, width).amax(0)
             v = v[rows][:, cols].reshape(ty, edge, tx, edge)
-            return reduce(reduce(v, 3), 1).reshape(-1)
+            return v.amax(3).amax(1).reshape(-1)
 
-        lo_y, hi_y = per_tile(by, torch.amin), per_tile(by, torch.amax)
-        lo_x, hi_x = per_tile(bx, torch.amin), per_tile(bx, torch.amax)
+        # the least as minus the largest of minus: torch's amin over these axes took 1.1 s here
+        lo_y, hi_y = -per_tile(-by), per_tile(by)
+        lo_x, hi_x = -per_tile(-bx), per_tile(bx)
         blocks = torch.stack([lo_y * btx + lo_x, lo_y * btx + hi_x, hi_y * btx + lo_x, hi_y * btx + hi_x], dim=1)
         wide = ((hi_y - lo_y) > 1) | ((hi_x - lo_x) > 1)
         blocks[wide] = -1
