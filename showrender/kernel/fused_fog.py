@@ -10,7 +10,11 @@ cross the beam gathered into one array per quantity, then the K jittered
 steps one after the other with those rays side by side in the lanes (the
 gobo's bilinear and the distance map's 2x2 lookups as gathers), scaled and
 added straight into the image. Open beams skip the gobo, lights without a
-map the lookup, grey gobos fetch one channel (six template variants).
+map the lookup, grey gobos fetch one channel (six template variants). A
+light's map comes with a bound table made here on first use (kernel/shadow.py
+"Bounds"): one division finds a sample's cube cell, whose minimum and maximum
+settle most samples as exactly lit or exactly shadowed, so only those near a
+shadow's edge pay for the filter's atan2, acos and four texels.
 
 The transcendental functions (acos, atan2, exp) are branch-free polynomials
 written here (Cephes' single-precision ones, errors of a few 1e-7), so that
@@ -32,11 +36,12 @@ from __future__ import annotations
 import ctypes
 import os
 import platform
+import weakref
 
 import torch
 
 from showrender.kernel.fused_surface import check_items, load_entry
-from showrender.kernel.shadow import FOG_BIAS_M, FOG_BIAS_REL
+from showrender.kernel.shadow import BOUND_CELL_ROWS, FOG_BIAS_M, FOG_BIAS_REL, bound_cells
 
 # Plain C++ (no torch headers): the maths, on raw float32 arrays.
 _KERNEL = r"""
@@ -45,6 +50,12 @@ _KERNEL = r"""
 #include <cstring>
 #include <algorithm>
 #include <vector>
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
+
+// Inlined whatever gcc's heuristics say: a call left in a `#pragma omp simd` loop keeps it scalar.
+#define SR_INLINE inline __attribute__((always_inline))
 
 namespace {
 
@@ -63,7 +74,7 @@ inline float from_bits(uint32_t u) { float f; std::memcpy(&f, &u, 4); return f; 
 
 // acos on [-1, 1]: pi/2 - asin(x) near 0, 2 asin(sqrt((1 - |x|) / 2)) near +-1 (exact 1 - |x|
 // there, so small angles off the beam axis keep their precision).
-inline float acos_poly(float x) {
+SR_INLINE float acos_poly(float x) {
     const float a = std::fabs(x);
     const bool big = a > 0.5f;
     const float z = big ? 0.5f * (1.0f - a) : a * a;
@@ -75,7 +86,7 @@ inline float acos_poly(float x) {
 }
 
 // atan2(y, x) in [-pi, pi]: the atan of min / max in [0, 1], reduced once more above tan(pi / 8).
-inline float atan2_poly(float y, float x) {
+SR_INLINE float atan2_poly(float y, float x) {
     const float ax = std::fabs(x), ay = std::fabs(y);
     const float t = std::min(ax, ay) / std::max(std::max(ax, ay), 1e-30f);
     const bool mid = t > 0.4142135623730950f;
@@ -91,7 +102,7 @@ inline float atan2_poly(float y, float x) {
 
 // exp(x) for x <= 0 (the fog's transmittance): 2^n e^f with |f| <= ln(2) / 2; below -87 (where
 // float32 underflows) it returns about 1e-38 instead of a denormal.
-inline float exp_neg(float x) {
+SR_INLINE float exp_neg(float x) {
     x = std::max(x, -87.0f);
     const float n = std::floor(x * 1.44269504088896341f + 0.5f);
     const float f = x - n * 0.693359375f + n * 2.12194440e-4f;  // ln 2 in two parts
@@ -101,7 +112,7 @@ inline float exp_neg(float x) {
 }
 
 // IEEE half (the maps' storage) to float, exactly: zero, subnormals, inf ("nothing hit") and NaN.
-inline float half_to_float(uint32_t h) {
+SR_INLINE float half_to_float(uint32_t h) {
     const uint32_t bits = (h & 0x7fffu) << 13;
     const uint32_t exp = bits & 0x0f800000u;
     float mag = from_bits(bits + (112u << 23));                               // normal: rebias
@@ -113,10 +124,94 @@ inline float half_to_float(uint32_t h) {
 // A map's texel i, float32 or half. A half is read through the aligned 32-bit word that holds
 // it: the vectoriser gathers 32-bit words, not 16-bit ones (the maps come in even sizes, 2 H^2,
 // and start at even offsets, so the word never leaves the buffer).
-inline float texel(const float* t, int i) { return t[i]; }
-inline float texel(const uint16_t* t, int i) {
+SR_INLINE float texel(const float* t, int i) { return t[i]; }
+SR_INLINE float texel(const uint16_t* t, int i) {
     const uint32_t word = reinterpret_cast<const uint32_t*>(t)[i >> 1];
     return half_to_float(word >> ((i & 1) * 16));
+}
+
+// shadow.cube_cell: the bound-table cell (face * n + v) * n + u of a direction (not zero).
+SR_INLINE int cube_cell(float wx, float wy, float wz, int n) {
+    const float ax = std::fabs(wx), ay = std::fabs(wy), az = std::fabs(wz);
+    const bool on_z = az >= ax && az >= ay, on_y = !on_z && ay >= ax;
+    const float major = on_z ? wz : (on_y ? wy : wx);
+    const float a = (on_z || on_y) ? wx : wy, b = on_z ? wy : wz;
+    const int face = (on_z ? 4 : (on_y ? 2 : 0)) + (major < 0 ? 1 : 0);
+    const float scale = 0.5f * static_cast<float>(n) / std::max(std::fabs(major), 1e-30f);
+    const float half_n = 0.5f * static_cast<float>(n);
+    const int u = std::min(std::max(static_cast<int>(a * scale + half_n), 0), n - 1);
+    const int v = std::min(std::max(static_cast<int>(b * scale + half_n), 0), n - 1);
+    return (face * n + v) * n + u;
+}
+
+// The bound table of one map (shadow.py: "Bounds"): for each cube cell, the minimum and the
+// maximum of every texel the 2x2 filter may read for a direction inside it, (6, n, n, 2) float.
+// The cell's image in texel coordinates lies in the box of its boundary's image: longitude
+// and latitude have no extremum inside a cell without a pole (the four cells with a pole at a
+// corner take every longitude). Along a side (a great-circle arc) longitude is monotonic, so
+// the corners give its range; latitude is not, so z / |w| (monotonic in it) is taken at 17
+// points a side. In double; the box is widened by a tenth of a texel (the arcs' sag between
+// points and the kernel's float32 coordinates are far less), then by the filter's second
+// column and row.
+template <typename Texel>
+void bound_table(const Texel* t, int rows, int n, float* out, int threads) {
+    const int width = 2 * rows, points = 16;
+    const double scale = rows / 3.14159265358979323846, margin = 0.1;
+    auto direction = [](int face, double a, double b, double& x, double& y, double& z) {
+        const double one = face % 2 == 0 ? 1.0 : -1.0;
+        x = face < 2 ? one : a; y = face < 2 ? a : (face < 4 ? one : b); z = face < 4 ? b : one;
+    };
+    auto column = [&](int face, double a, double b) {  // direction_texel's, less 0.5
+        double x, y, z;
+        direction(face, a, b, x, y, z);
+        return std::atan2(y, x) * scale + (rows - 0.5);
+    };
+    #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+    for (int64_t cell = 0; cell < 6 * static_cast<int64_t>(n) * n; ++cell) {
+        const int face = static_cast<int>(cell / (static_cast<int64_t>(n) * n));
+        const int v = static_cast<int>((cell / n) % n), u = static_cast<int>(cell % n);
+        const double a0 = -1.0 + 2.0 * u / n, a1 = -1.0 + 2.0 * (u + 1) / n;
+        const double b0 = -1.0 + 2.0 * v / n, b1 = -1.0 + 2.0 * (v + 1) / n;
+        const double centre = column(face, 0.5 * (a0 + a1), 0.5 * (b0 + b1));
+        double dmin = 1e300, dmax = -1e300;
+        for (int corner = 0; corner < 4; ++corner) {
+            double d = std::fmod(column(face, corner & 1 ? a1 : a0, corner & 2 ? b1 : b0) - centre + 0.5 * width,
+                                 static_cast<double>(width));
+            d = (d < 0 ? d + width : d) - 0.5 * width;  // unwrapped, relative to the centre
+            dmin = std::min(dmin, d); dmax = std::max(dmax, d);
+        }
+        double zmin = 2.0, zmax = -2.0;  // z / |w| along the sides
+        for (int side = 0; side < 4; ++side) {
+            for (int q = 0; q <= points; ++q) {
+                const double f = static_cast<double>(q) / points;
+                const double a = side < 2 ? a0 + f * (a1 - a0) : (side == 2 ? a0 : a1);
+                const double b = side < 2 ? (side == 0 ? b0 : b1) : b0 + f * (b1 - b0);
+                double x, y, z;
+                direction(face, a, b, x, y, z);
+                const double sine = z / std::sqrt(x * x + y * y + z * z);
+                zmin = std::min(zmin, sine); zmax = std::max(zmax, sine);
+            }
+        }
+        const double ymin = std::acos(std::min(zmax, 1.0)) * scale - 0.5;  // row = acos(z / |w|) H / pi - 0.5
+        const double ymax = std::acos(std::max(zmin, -1.0)) * scale - 0.5;
+        int64_t first = static_cast<int64_t>(std::floor(centre + dmin - margin));
+        int64_t span = static_cast<int64_t>(std::floor(centre + dmax + margin)) + 2 - first;  // and the next column
+        const bool pole = face >= 4 && a0 <= 0 && a1 >= 0 && b0 <= 0 && b1 >= 0;
+        if (pole || span >= width) { first = 0; span = width; }
+        first = ((first % width) + width) % width;
+        const int r0 = static_cast<int>(std::min(std::max(std::floor(ymin - margin), 0.0), rows - 1.0));
+        const int r1 = static_cast<int>(std::min(std::max(std::floor(ymax + margin) + 1.0, 0.0), rows - 1.0));
+        float lo = kBig * 1e8f, hi = -kBig * 1e8f;  // +-inf under -ffast-math's rules: a big finite
+        for (int r = r0; r <= r1; ++r) {
+            for (int64_t c = 0; c < span; ++c) {
+                const int64_t col = first + c < width ? first + c : first + c - width;
+                const float value = texel(t, static_cast<int>(r * static_cast<int64_t>(width) + col));
+                lo = std::min(lo, value); hi = std::max(hi, value);
+            }
+        }
+        out[2 * cell] = lo;
+        out[2 * cell + 1] = hi;
+    }
 }
 
 // fog.cone_interval for one ray (branch-free, so a tile's rays share the vector lanes).
@@ -158,6 +253,8 @@ struct Item {
     int gsize, channels;
     const Texel* texels;     // the light's distance map (rows, 2 rows), or null
     int rows;
+    const float* bounds;     // its bound table (6, cells, cells, 2) (shadow.py "Bounds")
+    int cells;
 };
 
 // The rays of one item that cross the beam, one array per quantity (the vector lanes take
@@ -171,81 +268,191 @@ struct Rays {
     std::vector<float> jitter;  // (steps, kMaxTile)
 };
 
-// fog.march_fog (and shadow.shadow_lookup) for the item's `count` rays: the steps one after
-// the other, the rays side by side in the vector lanes; the sums times the step into rays.a*.
+// A shadowed march's per-step arrays, one per ray: the weight, how lit (1, 0; -1: to filter),
+// the sample's distance along the ray, the bias's limit; the rays left to the filter.
+struct Shadowed {
+    float w[kMaxTile], lit[kMaxTile], s[kMaxTile], limit[kMaxTile], filtered[kMaxTile];
+    int open[kMaxTile];
+};
+
+// What every sample of an item's march reads: its beam and fog (copied into the march's
+// locals, so that the vectoriser knows no store of the sums changes them).
+struct Beam {
+    float fx, fy, fz, h, ramp, tan_h, hg_a, hg_b, hg_num, sigma_t;
+};
+
+// fog.march_fog's weight of the sample at s (metres along the ray): mask * phase *
+// exp(-sigma_t (r + s)) / r^2, before gobo and shadow; z (forward), r and 1 / r out.
+SR_INLINE float sample_weight(const Beam& c, float s, float b, float perp2, float dz, float& z, float& r,
+                           float& inv_r) {
+    z = c.fz + s * dz;
+    // |w|^2 as (closest approach)^2 + (t + b)^2, as march_fog
+    const float r2 = std::max(perp2 + (s + b) * (s + b), kMinDistance * kMinDistance);
+    r = std::sqrt(r2);
+    inv_r = 1.0f / r;
+    const float mask = clampf((c.h - acos_poly(clampf(z * inv_r, -1.0f, 1.0f))) * c.ramp, 0.0f, 1.0f);
+    const float cos_phase = clampf(-(b + s) * inv_r, -1.0f, 1.0f);
+    const float denom = c.hg_a - c.hg_b * cos_phase;  // 1 + g^2 - 2 g cos
+    return mask * c.hg_num * exp_neg(-c.sigma_t * (r + s)) / (r2 * denom * std::sqrt(denom));
+}
+
+// The sample's weight w times the gobo at it, added to the ray's sums a0 (a1, a2).
 // GOBO: 0 open, 1 a grey gobo (one channel: a third of the fetches), 3 a coloured one.
-template <int GOBO, bool SHADOW, typename Texel>
-void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
-    const float fx = it.fx, fy = it.fy, fz = it.fz, ox = it.ox, oy = it.oy, oz = it.oz;
-    const float h = it.h, ramp = it.ramp, tan_h = it.tan_h, sigma_t = it.sigma_t;
-    const float hg_a = it.hg_a, hg_b = it.hg_b, hg_num = it.hg_num;
-    const float* __restrict gobo = it.gobo;
-    const Texel* __restrict texels = it.texels;
-    const int gs = it.gsize, stride = GOBO == 1 ? 1 : it.channels, rows = it.rows, width = 2 * it.rows;
+template <int GOBO>
+SR_INLINE void add_sample(float w, float s, float z, float dx, float dy, const Beam& c, const float* __restrict gobo,
+                       int gs, int stride, float& a0, float& a1, float& a2) {
+    if (GOBO) {  // beam.gobo_uv and beam.sample_gobo (bilinear, edges clamped)
+        const float half_zt = 0.5f / (std::max(z, 1e-12f) * c.tan_h);  // one division for u and v
+        const float u = clampf(0.5f + (c.fx + s * dx) * half_zt, 0.0f, 1.0f);
+        const float v = clampf(0.5f - (c.fy + s * dy) * half_zt, 0.0f, 1.0f);
+        const float gx = u * gs - 0.5f, gy = v * gs - 0.5f;
+        const float x0f = std::floor(gx), y0f = std::floor(gy);
+        const float wx = gx - x0f, wy = gy - y0f;
+        const int x0 = std::min(std::max(static_cast<int>(x0f), 0), gs - 1);
+        const int y0 = std::min(std::max(static_cast<int>(y0f), 0), gs - 1);
+        const int x1 = std::min(x0 + 1, gs - 1), y1 = std::min(y0 + 1, gs - 1);
+        const int i00 = (y0 * gs + x0) * stride, i01 = (y0 * gs + x1) * stride;
+        const int i10 = (y1 * gs + x0) * stride, i11 = (y1 * gs + x1) * stride;
+        const float w00 = w * (1 - wx) * (1 - wy), w01 = w * wx * (1 - wy);
+        const float w10 = w * (1 - wx) * wy, w11 = w * wx * wy;
+        a0 += w00 * gobo[i00] + w01 * gobo[i01] + w10 * gobo[i10] + w11 * gobo[i11];
+        if (GOBO == 3) {
+            a1 += w00 * gobo[i00 + 1] + w01 * gobo[i01 + 1] + w10 * gobo[i10 + 1] + w11 * gobo[i11 + 1];
+            a2 += w00 * gobo[i00 + 2] + w01 * gobo[i01 + 2] + w10 * gobo[i10 + 2] + w11 * gobo[i11 + 2];
+        }
+    } else {
+        a0 += w;
+    }
+}
+
+// shadow.shadow_lookup for one sample: 2x2 percentage-closer filtering of the map at the
+// direction (wx, wy, wz) (1 / its length inv_r), lit where a texel is at least `limit`.
+template <typename Texel>
+SR_INLINE float filtered_lit(const Texel* __restrict texels, int rows, float wx, float wy, float wz, float inv_r,
+                          float limit) {
+    const int width = 2 * rows;
     const float frows = static_cast<float>(rows), map_scale = frows / kPi;
+    const float x = atan2_poly(wy, wx) * map_scale + (frows - 0.5f);
+    const float y = acos_poly(clampf(wz * inv_r, -1.0f, 1.0f)) * map_scale - 0.5f;
+    const float x0 = std::floor(x), y0 = std::floor(y);
+    const float ex = x - x0, ey = y - y0;
+    int c0 = static_cast<int>(x0);  // in [-1, W]: longitude wraps
+    c0 = c0 < 0 ? c0 + width : (c0 >= width ? c0 - width : c0);
+    const int c1 = c0 + 1 == width ? 0 : c0 + 1;
+    const int r0 = std::min(std::max(static_cast<int>(y0), 0), rows - 1);
+    const int r1 = std::min(std::max(static_cast<int>(y0) + 1, 0), rows - 1);
+    const float s00 = texel(texels, r0 * width + c0) >= limit ? 1.0f : 0.0f;
+    const float s01 = texel(texels, r0 * width + c1) >= limit ? 1.0f : 0.0f;
+    const float s10 = texel(texels, r1 * width + c0) >= limit ? 1.0f : 0.0f;
+    const float s11 = texel(texels, r1 * width + c1) >= limit ? 1.0f : 0.0f;
+    const float top = s00 + (s01 - s00) * ex, bottom = s10 + (s11 - s10) * ex;
+    return top + (bottom - top) * ey;
+}
+
+// fog.march_fog for the item's `count` rays of a light without a map: the steps one after
+// the other, the rays side by side in the vector lanes; the sums times the step into rays.a*.
+template <int GOBO, typename Texel>
+void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
+    const Beam c{it.fx, it.fy, it.fz, it.h, it.ramp, it.tan_h, it.hg_a, it.hg_b, it.hg_num, it.sigma_t};
+    const float* __restrict gobo = it.gobo;
+    const int gs = it.gsize, stride = GOBO == 1 ? 1 : it.channels;
     const float* __restrict ta_ = rays.ta; const float* __restrict dt_ = rays.dt;
     const float* __restrict b_ = rays.b; const float* __restrict perp2_ = rays.perp2;
     const float* __restrict dx_ = rays.dx; const float* __restrict dy_ = rays.dy;
-    const float* __restrict dz_ = rays.dz; const float* __restrict vx_ = rays.vx;
-    const float* __restrict vy_ = rays.vy; const float* __restrict vz_ = rays.vz;
+    const float* __restrict dz_ = rays.dz;
     float* __restrict o0 = rays.a0; float* __restrict o1 = rays.a1; float* __restrict o2 = rays.a2;
     for (int i = 0; i < count; ++i) { o0[i] = 0.0f; o1[i] = 0.0f; o2[i] = 0.0f; }
     for (int k = 0; k < steps; ++k) {
         const float* __restrict jk = rays.jitter.data() + k * kMaxTile;
         #pragma omp simd
         for (int i = 0; i < count; ++i) {
-            const float b = b_[i];
             const float s = ta_[i] + (static_cast<float>(k) + jk[i]) * dt_[i];
-            const float z = fz + s * dz_[i];
-            // |w|^2 as (closest approach)^2 + (t + b)^2, as march_fog
-            const float r2 = std::max(perp2_[i] + (s + b) * (s + b), kMinDistance * kMinDistance);
-            const float r = std::sqrt(r2);
-            const float inv_r = 1.0f / r;
-            const float mask = clampf((h - acos_poly(clampf(z * inv_r, -1.0f, 1.0f))) * ramp, 0.0f, 1.0f);
-            const float cos_phase = clampf(-(b + s) * inv_r, -1.0f, 1.0f);
-            const float denom = hg_a - hg_b * cos_phase;  // 1 + g^2 - 2 g cos
-            float w = mask * hg_num * exp_neg(-sigma_t * (r + s)) / (r2 * denom * std::sqrt(denom));
-            if (SHADOW) {  // shadow.shadow_lookup: 2x2 percentage-closer filtering
-                const float wx = ox + s * vx_[i], wy = oy + s * vy_[i], wz = oz + s * vz_[i];
-                const float x = atan2_poly(wy, wx) * map_scale + (frows - 0.5f);
-                const float y = acos_poly(clampf(wz * inv_r, -1.0f, 1.0f)) * map_scale - 0.5f;
-                const float x0 = std::floor(x), y0 = std::floor(y);
-                const float ex = x - x0, ey = y - y0;
-                int c0 = static_cast<int>(x0);  // in [-1, W]: longitude wraps
-                c0 = c0 < 0 ? c0 + width : (c0 >= width ? c0 - width : c0);
-                const int c1 = c0 + 1 == width ? 0 : c0 + 1;
-                const int r0 = std::min(std::max(static_cast<int>(y0), 0), rows - 1);
-                const int r1 = std::min(std::max(static_cast<int>(y0) + 1, 0), rows - 1);
-                const float limit = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
-                const float s00 = texel(texels, r0 * width + c0) >= limit ? 1.0f : 0.0f;
-                const float s01 = texel(texels, r0 * width + c1) >= limit ? 1.0f : 0.0f;
-                const float s10 = texel(texels, r1 * width + c0) >= limit ? 1.0f : 0.0f;
-                const float s11 = texel(texels, r1 * width + c1) >= limit ? 1.0f : 0.0f;
-                const float top = s00 + (s01 - s00) * ex, bottom = s10 + (s11 - s10) * ex;
-                w *= top + (bottom - top) * ey;
+            float z, r, inv_r;
+            const float w = sample_weight(c, s, b_[i], perp2_[i], dz_[i], z, r, inv_r);
+            add_sample<GOBO>(w, s, z, dx_[i], dy_[i], c, gobo, gs, stride, o0[i], o1[i], o2[i]);
+        }
+    }
+    for (int i = 0; i < count; ++i) {  // the sums times the step (march_fog's length / steps)
+        o0[i] *= dt_[i];
+        o1[i] = GOBO == 3 ? o1[i] * dt_[i] : o0[i];  // open and grey: one channel, three times
+        o2[i] = GOBO == 3 ? o2[i] * dt_[i] : o0[i];
+    }
+}
+
+// The same for a light with a map. Each step in three passes over the rays: (1) the weights,
+// and each sample's bound-table cell (shadow.py "Bounds": one division), which says for most
+// samples that the filter would answer exactly 1 or 0; (2) the filter (an atan2, an acos and
+// four texels) for the samples it could not settle only, gathered into a short list; (3) the
+// gobo and the sums.
+constexpr int kVector = 8;  // float lanes of a 256-bit vector
+
+template <int GOBO, typename Texel>
+void march_rays_shadowed(const Item<Texel>& it, Rays& rays, Shadowed& sh, int count, int steps) {
+    const Beam c{it.fx, it.fy, it.fz, it.h, it.ramp, it.tan_h, it.hg_a, it.hg_b, it.hg_num, it.sigma_t};
+    const float ox = it.ox, oy = it.oy, oz = it.oz;
+    const float* __restrict gobo = it.gobo;
+    const Texel* __restrict texels = it.texels;
+    const float* __restrict bounds = it.bounds;
+    const int gs = it.gsize, stride = GOBO == 1 ? 1 : it.channels, rows = it.rows, cells = it.cells;
+    const float* __restrict ta_ = rays.ta; const float* __restrict dt_ = rays.dt;
+    const float* __restrict b_ = rays.b; const float* __restrict perp2_ = rays.perp2;
+    const float* __restrict dx_ = rays.dx; const float* __restrict dy_ = rays.dy;
+    const float* __restrict dz_ = rays.dz; const float* __restrict vx_ = rays.vx;
+    const float* __restrict vy_ = rays.vy; const float* __restrict vz_ = rays.vz;
+    float* __restrict o0 = rays.a0; float* __restrict o1 = rays.a1; float* __restrict o2 = rays.a2;
+    float* __restrict w_ = sh.w; float* __restrict lit_ = sh.lit;
+    float* __restrict s_ = sh.s; float* __restrict lim_ = sh.limit;
+    int* __restrict open_ = sh.open;
+    for (int i = 0; i < count; ++i) { o0[i] = 0.0f; o1[i] = 0.0f; o2[i] = 0.0f; }
+    for (int k = 0; k < steps; ++k) {
+        const float* __restrict jk = rays.jitter.data() + k * kMaxTile;
+        #pragma omp simd
+        for (int i = 0; i < count; ++i) {  // (1) how lit each sample is: 1, 0, or -1 (the filter decides)
+            const float s = ta_[i] + (static_cast<float>(k) + jk[i]) * dt_[i];
+            float z, r, inv_r;
+            w_[i] = sample_weight(c, s, b_[i], perp2_[i], dz_[i], z, r, inv_r);
+            const float wx = ox + s * vx_[i], wy = oy + s * vy_[i], wz = oz + s * vz_[i];
+            const float limit = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
+            const int cell = cube_cell(wx, wy, wz, cells);
+            const float lo = bounds[2 * cell], hi = bounds[2 * cell + 1];
+            const bool seen = std::max(std::max(std::fabs(wx), std::fabs(wy)), std::fabs(wz)) > 0;
+            lit_[i] = !seen ? -1.0f : (limit <= lo ? 1.0f : (limit > hi ? 0.0f : -1.0f));
+            s_[i] = s; lim_[i] = limit;
+        }
+        int open = 0;  // (2) the list of samples left to the filter
+#if defined(__AVX__)
+        for (int g = 0; g < count; g += kVector) {  // the sign bits of a vector of lit_ (-1: open), at once
+            unsigned m = static_cast<unsigned>(_mm256_movemask_ps(_mm256_loadu_ps(lit_ + g)));
+            if (count - g < kVector) m &= (1u << (count - g)) - 1u;
+            for (; m; m &= m - 1) open_[open++] = g + __builtin_ctz(m);
+        }
+#else
+        for (int i = 0; i < count; ++i) {  // branch-free
+            open_[open] = i;
+            open += lit_[i] < 0 ? 1 : 0;
+        }
+#endif
+        // Whole vectors only (the last entry repeated): a sample is filtered by the same
+        // instructions wherever it falls in the list (a loop's scalar tail divides exactly,
+        // its vector body by a reciprocal), so the table changes no bit of the result.
+        const int listed = (open + kVector - 1) / kVector * kVector;
+        for (int q = open; q < listed; ++q) open_[q] = open_[open - 1];
+        float* __restrict f_ = sh.filtered;
+        for (int g = 0; g < listed; g += kVector) {  // a vector at a time: no scalar tail
+            #pragma omp simd
+            for (int j = g; j < g + kVector; ++j) {
+                const int i = open_[j];
+                const float s = s_[i];
+                const float r = std::sqrt(std::max(perp2_[i] + (s + b_[i]) * (s + b_[i]), kMinDistance * kMinDistance));
+                f_[j] = filtered_lit(texels, rows, ox + s * vx_[i], oy + s * vy_[i], oz + s * vz_[i], 1.0f / r, lim_[i]);
             }
-            if (GOBO) {  // beam.gobo_uv and beam.sample_gobo (bilinear, edges clamped)
-                const float half_zt = 0.5f / (std::max(z, 1e-12f) * tan_h);  // one division for u and v
-                const float u = clampf(0.5f + (fx + s * dx_[i]) * half_zt, 0.0f, 1.0f);
-                const float v = clampf(0.5f - (fy + s * dy_[i]) * half_zt, 0.0f, 1.0f);
-                const float gx = u * gs - 0.5f, gy = v * gs - 0.5f;
-                const float x0f = std::floor(gx), y0f = std::floor(gy);
-                const float wx = gx - x0f, wy = gy - y0f;
-                const int x0 = std::min(std::max(static_cast<int>(x0f), 0), gs - 1);
-                const int y0 = std::min(std::max(static_cast<int>(y0f), 0), gs - 1);
-                const int x1 = std::min(x0 + 1, gs - 1), y1 = std::min(y0 + 1, gs - 1);
-                const int i00 = (y0 * gs + x0) * stride, i01 = (y0 * gs + x1) * stride;
-                const int i10 = (y1 * gs + x0) * stride, i11 = (y1 * gs + x1) * stride;
-                const float w00 = w * (1 - wx) * (1 - wy), w01 = w * wx * (1 - wy);
-                const float w10 = w * (1 - wx) * wy, w11 = w * wx * wy;
-                o0[i] += w00 * gobo[i00] + w01 * gobo[i01] + w10 * gobo[i10] + w11 * gobo[i11];
-                if (GOBO == 3) {
-                    o1[i] += w00 * gobo[i00 + 1] + w01 * gobo[i01 + 1] + w10 * gobo[i10 + 1] + w11 * gobo[i11 + 1];
-                    o2[i] += w00 * gobo[i00 + 2] + w01 * gobo[i01 + 2] + w10 * gobo[i10 + 2] + w11 * gobo[i11 + 2];
-                }
-            } else {
-                o0[i] += w;
-            }
+        }
+        for (int q = 0; q < open; ++q) lit_[open_[q]] = f_[q];
+        #pragma omp simd
+        for (int i = 0; i < count; ++i) {  // (3) the gobo and the sums
+            const float s = s_[i];
+            const float z = c.fz + s * dz_[i];
+            add_sample<GOBO>(w_[i] * lit_[i], s, z, dx_[i], dy_[i], c, gobo, gs, stride, o0[i], o1[i], o2[i]);
         }
     }
     for (int i = 0; i < count; ++i) {  // the sums times the step (march_fog's length / steps)
@@ -270,7 +477,7 @@ void fog_items_raw(
     const float* __restrict isw, const float* __restrict col, const int64_t* __restrict gb,
     const float* __restrict gi, const float* __restrict st, const float* __restrict ss, const float* __restrict an,
     const Texel* __restrict texels, const int64_t* __restrict map_offset, const int64_t* __restrict map_rows,
-    float* __restrict o, int threads) {
+    const float* __restrict bounds, const int64_t* __restrict bound_offset, float* __restrict o, int threads) {
     std::vector<int64_t> group{0};  // where each run of items of one (look, tile) starts
     for (int64_t a = 1; a < items; ++a)
         if (lk[a] != lk[a - 1] || ti[a] != ti[a - 1]) group.push_back(a);
@@ -280,6 +487,8 @@ void fog_items_raw(
     #pragma omp parallel num_threads(threads)
     {
     Rays rays;
+    std::vector<Shadowed> shadow_arrays(1);  // on the heap: 36 KB more than an OpenMP thread's stack may hold
+    Shadowed& shadowed = shadow_arrays[0];
     rays.jitter.assign(static_cast<size_t>(steps) * kMaxTile, 0.0f);
     float ta_all[kMaxTile], tb_all[kMaxTile];
     #pragma omp for schedule(dynamic, 4)
@@ -304,6 +513,8 @@ void fog_items_raw(
         it.gsize = static_cast<int>(gsize); it.channels = static_cast<int>(channels);
         it.rows = texels != nullptr ? static_cast<int>(map_rows[l]) : 0;
         it.texels = it.rows > 0 ? texels + map_offset[l] : nullptr;
+        it.bounds = it.rows > 0 ? bounds + bound_offset[l] : nullptr;
+        it.cells = 2 * std::max(1, it.rows / BOUND_CELL_ROWS);  // shadow.bound_cells
         const float cos_h = ch[nl];
         // Pass 1: the cone interval of every ray of the tile, side by side in the vector lanes.
         const int64_t first = t * size;
@@ -342,9 +553,9 @@ void fog_items_raw(
         // Pass 2: the march. Open beams skip the gobo, lights without a map the lookup.
         const int k = static_cast<int>(steps);
         const bool grey = it.channels == 1, mapped = it.rows > 0;
-        if (gob == 0) mapped ? march_rays<0, true>(it, rays, count, k) : march_rays<0, false>(it, rays, count, k);
-        else if (grey) mapped ? march_rays<1, true>(it, rays, count, k) : march_rays<1, false>(it, rays, count, k);
-        else mapped ? march_rays<3, true>(it, rays, count, k) : march_rays<3, false>(it, rays, count, k);
+        if (gob == 0) mapped ? march_rays_shadowed<0>(it, rays, shadowed, count, k) : march_rays<0>(it, rays, count, k);
+        else if (grey) mapped ? march_rays_shadowed<1>(it, rays, shadowed, count, k) : march_rays<1>(it, rays, count, k);
+        else mapped ? march_rays_shadowed<3>(it, rays, shadowed, count, k) : march_rays<3>(it, rays, count, k);
         const float scale_l = pi[l] * ss[n];
         const float sr = col[3 * nl] * scale_l, sg = col[3 * nl + 1] * scale_l, sb = col[3 * nl + 2] * scale_l;
         float* dst = o + (n * tiles + t) * size * 3;
@@ -371,33 +582,48 @@ extern "C" void showrender_fog(
     const float* jt, const float* cam, const float* lp, const float* pi, const float* fr, const float* hf,
     const float* ch, const float* th, const float* isw, const float* col, const int64_t* gb, const float* gi,
     const float* st, const float* ss, const float* an, const void* texels, int half_maps,
-    const int64_t* map_offset, const int64_t* map_rows, float* o, int threads) {
+    const int64_t* map_offset, const int64_t* map_rows, const float* bounds, const int64_t* bound_offset, float* o,
+    int threads) {
     if (half_maps)
         fog_items_raw(items, size, kmax, gsize, channels, lights, steps, tiles, lk, li, ti, vd, tm, jt, cam, lp, pi,
                       fr, hf, ch, th, isw, col, gb, gi, st, ss, an, static_cast<const uint16_t*>(texels),
-                      map_offset, map_rows, o, threads);
+                      map_offset, map_rows, bounds, bound_offset, o, threads);
     else
         fog_items_raw(items, size, kmax, gsize, channels, lights, steps, tiles, lk, li, ti, vd, tm, jt, cam, lp, pi,
                       fr, hf, ch, th, isw, col, gb, gi, st, ss, an, static_cast<const float*>(texels),
-                      map_offset, map_rows, o, threads);
+                      map_offset, map_rows, bounds, bound_offset, o, threads);
+}
+
+// The bound table (6, n, n, 2) float of the map of `rows` rows at `texels` (shadow.py "Bounds").
+extern "C" void showrender_fog_bounds(const void* texels, int half_map, int64_t rows, int64_t n, float* out,
+                                      int threads) {
+    if (half_map)
+        bound_table(static_cast<const uint16_t*>(texels), static_cast<int>(rows), static_cast<int>(n), out, threads);
+    else
+        bound_table(static_cast<const float*>(texels), static_cast<int>(rows), static_cast<int>(n), out, threads);
 }
 """
 
 # showrender_fog's arguments in order: sizes and flags as C integers, arrays as addresses.
 _I64, _PTR, _INT = ctypes.c_int64, ctypes.c_void_p, ctypes.c_int
-_ARGTYPES = [_I64] * 8 + [_PTR] * 21 + [_INT] + [_PTR] * 3 + [_INT]
+_ARGTYPES = [_I64] * 8 + [_PTR] * 21 + [_INT] + [_PTR] * 5 + [_INT]
+_BOUND_ARGTYPES = [_PTR, _INT, _I64, _I64, _PTR, _INT]
 _MODULE = None
+_BOUNDS_ENTRY = None
 _PROBLEM: str | None = None
+# The bound tables made so far, by the map buffer they were made from (id of scene.shadow_texels).
+_TABLES: dict[int, dict] = {}
 
 
 def _source(text: str) -> str:
     """The kernel's C++ with the shadow lookup's bias constants written in (kernel/shadow.py's)."""
-    return text.replace("FOG_BIAS_REL", f"{FOG_BIAS_REL!r}f").replace("FOG_BIAS_M", f"{FOG_BIAS_M!r}f")
+    return text.replace("FOG_BIAS_REL", f"{FOG_BIAS_REL!r}f").replace("FOG_BIAS_M", f"{FOG_BIAS_M!r}f") \
+        .replace("BOUND_CELL_ROWS", str(BOUND_CELL_ROWS))
 
 
 def _build():
     """The compiled entry point, built on first use (once per machine, some seconds)."""
-    global _MODULE, _PROBLEM
+    global _MODULE, _BOUNDS_ENTRY, _PROBLEM
     if _MODULE is None and _PROBLEM is None:
         flags = ["-O3", "-fopenmp", "-march=native", "-ffast-math"]
         if platform.machine().lower() in ("x86_64", "amd64"):
@@ -407,8 +633,14 @@ def _build():
             flags.append("-mprefer-vector-width=256")
         # -march=native: a build cache shared by machines with other CPUs (a farm's home
         # directory) keeps one build per kind of CPU and version of the sources (build_name)
-        _MODULE, _PROBLEM = load_entry("showrender_fused_fog", [_source(_KERNEL), _BINDING], flags,
-                                       ["-fopenmp", "-lm"], "showrender_fog", _ARGTYPES)
+        sources = [_source(_KERNEL), _BINDING]
+        _MODULE, _PROBLEM = load_entry("showrender_fused_fog", sources, flags, ["-fopenmp", "-lm"],
+                                       "showrender_fog", _ARGTYPES)
+        if _MODULE is not None:  # the same library (torch's cache has it now): its second entry point
+            _BOUNDS_ENTRY, _PROBLEM = load_entry("showrender_fused_fog", sources, flags, ["-fopenmp", "-lm"],
+                                                 "showrender_fog_bounds", _BOUND_ARGTYPES)
+            if _BOUNDS_ENTRY is None:
+                _MODULE = None
     return _MODULE
 
 
@@ -418,6 +650,60 @@ def fused_fog_problem() -> str | None:
         return "SHOWRENDER_NO_FUSED_FOG is set"
     _build()
     return _PROBLEM
+
+
+def shadow_bounds(distances: torch.Tensor) -> torch.Tensor:
+    """(6, N, N, 2) float32 bound table of one distance map (H, 2 H) float16 or float32 (shadow.py
+    "Bounds", N = ``shadow.bound_cells(H)``): per ``shadow.cube_cell``, the minimum and maximum of
+    every texel ``shadow_lookup``'s filter may read for a direction in it. Some milliseconds."""
+    if _build() is None:
+        raise RuntimeError(f"the fused fog kernel is not available: {_PROBLEM}")
+    height, width = distances.shape
+    if width != 2 * height or distances.dtype not in (torch.float16, torch.float32):
+        raise ValueError(f"a (H, 2 H) float16 or float32 map expected, found {distances.dtype} {tuple(distances.shape)}")
+    distances = distances.detach().contiguous()
+    if distances.data_ptr() % 4:  # halves are read in aligned pairs
+        distances = distances.clone()
+    cells = bound_cells(height)
+    table = torch.empty((6, cells, cells, 2), dtype=torch.float32)
+    _BOUNDS_ENTRY(distances.data_ptr(), distances.dtype == torch.float16, height, cells, table.data_ptr(),
+                  torch.get_num_threads())
+    return table
+
+
+def bound_tables(source: torch.Tensor, texels: torch.Tensor, offset: torch.Tensor,
+                 rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(bounds, bound_offset): the bound tables of the maps that lights (``rows`` > 0) use, float32
+    one after the other, and where each light's starts (L,) long.
+
+    Made from ``texels`` (the kernel's copy of ``source``, a scene's ``shadow_texels``) on the
+    first call for a map and kept while ``source`` lives (and is not written to in place), so a
+    venue's tables are made once, by its first frame with fog.
+    """
+    try:
+        version = source._version
+    except RuntimeError:  # an inference tensor: it cannot be written in place outside inference mode
+        version = None
+    entry = _TABLES.get(id(source))
+    if entry is None or entry["ref"]() is not source or entry["version"] != version:
+        key = id(source)
+        entry = {"ref": weakref.ref(source, lambda _, key=key: _TABLES.pop(key, None)), "version": version,
+                 "maps": {}, "joined": {}}
+        _TABLES[key] = entry
+    used = tuple(sorted({(int(o), int(h)) for o, h in zip(offset.tolist(), rows.tolist()) if h > 0}))
+    if used not in entry["joined"]:
+        for o, h in used:
+            if (o, h) not in entry["maps"]:
+                entry["maps"][(o, h)] = shadow_bounds(texels[o: o + 2 * h * h].view(h, 2 * h)).reshape(-1)
+        starts = {}
+        start = 0
+        for o, h in used:
+            starts[(o, h)], start = start, start + entry["maps"][(o, h)].numel()
+        entry["joined"][used] = (torch.cat([entry["maps"][k] for k in used]), starts)
+    bounds, starts = entry["joined"][used]
+    bound_offset = torch.tensor([starts.get((int(o), int(h)), 0) for o, h in zip(offset.tolist(), rows.tolist())],
+                                dtype=torch.long)
+    return bounds, bound_offset
 
 
 def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, steps: int, out: torch.Tensor) -> None:
@@ -440,6 +726,7 @@ def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, step
     long = lambda x: x.detach().contiguous().long()  # noqa: E731
     lights_all = scene.light_pos.shape[0]
     texels = getattr(scene, "shadow_texels", None)
+    bounds, bound_offset = None, torch.zeros(lights_all, dtype=torch.long)
     if texels is None:
         texels = torch.zeros(0)
         offset = rows = torch.zeros(lights_all, dtype=torch.long)
@@ -480,11 +767,18 @@ def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, step
                 raise ValueError("a distance map outside the texel buffer, or a float16 one at an odd offset")
         if int((2 * rows * rows).max()) >= 1 << 31:
             raise ValueError("a distance map of 2^31 texels or more")
+        if bool(used.any()):  # the bound tables the kernel reads for every mapped light
+            bounds, bound_offset = bound_tables(scene.shadow_texels, texels, offset[:lights], rows[:lights])
+            cells = torch.tensor([bound_cells(int(h)) for h in rows[:lights].tolist()])
+            ends = bound_offset + torch.where(rows[:lights] > 0, 12 * cells * cells, 0)
+            if bounds.dtype != torch.float32 or not bounds.is_contiguous() or int(ends.max()) > bounds.numel():
+                raise ValueError("a bound table outside its buffer (float32 expected)")
     module(
         items.shape[0], size, k["jitter"].shape[2], k["gobos"].shape[1], k["gobos"].shape[3], int(lights),
         int(steps), tiles, *(k[name].data_ptr() for name in (
             "look", "light", "tile", "view", "t_max", "jitter", "camera", "light_pos", "intensity", "frame",
             "half", "cos", "tan", "isw", "rgb", "gobo", "gobos", "sigma_t", "sigma_s", "anisotropy")),
         texels.data_ptr() if texels.numel() else None, texels.dtype == torch.float16,
-        offset.data_ptr(), rows.data_ptr(), out.data_ptr(), torch.get_num_threads(),
+        offset.data_ptr(), rows.data_ptr(), bounds.data_ptr() if bounds is not None else None,
+        bound_offset.data_ptr(), out.data_ptr(), torch.get_num_threads(),
     )

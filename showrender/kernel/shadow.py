@@ -102,3 +102,51 @@ def shadow_lookup(texels: torch.Tensor, offset: torch.Tensor, rows: torch.Tensor
     upper = torch.lerp(seen(base0 + c0), seen(base0 + c1), fx)
     lower = torch.lerp(seen(base1 + c0), seen(base1 + c1), fx)
     return torch.lerp(upper, lower, fy)
+
+
+# ---- Bounds: which fog samples are certainly fully lit or fully shadowed ----
+#
+# The 2x2 filter above answers exactly 1 when all four texels it reads are at least the
+# sample's limit and exactly 0 when all four are below it. A table per map holds, for each
+# cell of a cube around the light (6 faces of N x N cells, N from the map's height), the
+# minimum and the maximum of every texel the filter can read for any direction in that cell.
+# A sample whose limit is at most the minimum is lit (1) and one whose limit is above the
+# maximum is shadowed (0), exactly what the filter says, without the filter: finding the cell
+# takes one division, where the lat-long texel takes an atan2 and an acos (the fused kernel's
+# cost, docs/rendering.md). Only samples near a shadow's edge (or near a surface, within the
+# bias) need the filter. The table changes no result. It is not part of the file format:
+# the fused kernel makes it from the map on first use (``fused_fog.shadow_bounds``, some
+# milliseconds a map) and keeps it with the map buffer; the torch code does not use it.
+
+# A face of the table has 2 cells per this many map rows (1024 rows: 128 x 128 cells a face,
+# a cell about 5 texels across at the equator): 0.19 H^2 pairs, a tenth of the map's 2 H^2.
+BOUND_CELL_ROWS = 16
+
+
+def bound_cells(rows: int) -> int:
+    """Cells along a cube face's edge in the bound table of a map of ``rows`` rows (even, >= 2,
+    so that each pole is a corner of four cells)."""
+    return 2 * max(1, rows // BOUND_CELL_ROWS)
+
+
+def cube_cell(wx: torch.Tensor, wy: torch.Tensor, wz: torch.Tensor, cells: int) -> torch.Tensor:
+    """Index ``(face * N + v) * N + u`` of the bound-table cell of directions (wx, wy, wz), any length.
+
+    Faces 0..5 are +X, -X, +Y, -Y, +Z, -Z (the largest component; ties go to Z, then Y);
+    ``(u, v)`` are the other two components in order (y, z on the X faces, x, z on the Y
+    faces, x, y on the Z faces) over the largest's magnitude, from [-1, 1] to [0, N).
+    The fused kernel's ``cube_cell`` is this in float32 (it may round differently at a cell's edge,
+    where a direction belongs to both cells' tables).
+    """
+    ax, ay, az = wx.abs(), wy.abs(), wz.abs()
+    on_z = (az >= ax) & (az >= ay)
+    on_y = ~on_z & (ay >= ax)
+    major = torch.where(on_z, wz, torch.where(on_y, wy, wx))
+    a = torch.where(on_z | on_y, wx, wy)
+    b = torch.where(on_z, wy, wz)
+    face = torch.where(on_z, 4, torch.where(on_y, 2, 0)) + (major < 0).long()
+    half = 0.5 * cells
+    scale = half / major.abs().clamp_min(1e-30)
+    u = (a * scale + half).long().clamp(0, cells - 1)
+    v = (b * scale + half).long().clamp(0, cells - 1)
+    return (face * cells + v) * cells + u
