@@ -472,8 +472,10 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
           f"{cpu:.1f} s CPU ({mine:.1f} s kernel thread, {rest:.1f} s writing threads); load average "
           + " ".join(f"{x:.2f}" for x in load0) + " before, " + " ".join(f"{x:.2f}" for x in os.getloadavg())
           + " after")
+    behind = renderer.exr_threads_behind() if hasattr(renderer, "exr_threads_behind") else split[1]
     print(f"the kernel's thread waited on the writer {renderer.writer_wait_s:.1f} s of the {wall:.1f} s wall "
-          f"(a full queue, each unit's last files) and closed the movie segments in {closing:.1f} s")
+          f"(a full queue, each unit's last files; OpenEXR's pool {behind} thread(s) meanwhile) and closed the "
+          f"movie segments in {closing:.1f} s")
     print(f"2-hour show ({SHOW_FRAMES} frames): {wall * scale:.2f} h wall at this load; CPU {cpu * scale:.2f} h "
           f"(kernel thread {mine * scale:.2f} h, writing {rest * scale:.2f} h), so on the idle 2-core machine at "
           f"least {max(mine, rest, cpu / 2) * scale:.2f} h")

@@ -100,7 +100,9 @@ def set_threads(count: int | None = None) -> None:
     import OpenEXR
 
     global _THREADS_SET
-    OpenEXR.set_global_thread_count(os.cpu_count() or 1 if count is None else count)
+    count = os.cpu_count() or 1 if count is None else count
+    if not _THREADS_SET or OpenEXR.global_thread_count() != count:  # the writer asks per frame
+        OpenEXR.set_global_thread_count(count)
     _THREADS_SET = True
 
 

@@ -37,7 +37,9 @@ Item = TypeVar("Item")
 WRITE_AHEAD = 2
 # OpenEXR's pool while the writer thread writes: the writer's core compresses (one pool
 # thread measured no slower than the writer compressing itself, and a larger pool takes
-# the kernel's cores); the serial loop keeps one pool thread per core, as before.
+# the kernel's cores); the serial loop keeps one pool thread per core, as before. While
+# the kernel waits on the writer (WriteAhead.behind: once the kernel outruns the writes)
+# the pool grows to the cores the kernel had (Renderer.exr_threads_behind).
 EXR_THREADS_AHEAD = 1
 # The deflate level of a frame's EXR (ZIP): 1 instead of OpenEXR's 4 costs a third less
 # CPU per 1280x720 fade frame for 1.8 % more bytes (docs/show.md, "Frame writes"); the file
@@ -97,6 +99,7 @@ class WriteAhead(Generic[Item]):
         self.write = write
         self.depth = depth
         self.waited_s = 0.0  # seconds the caller spent waiting on the writer (a full queue, finish())
+        self._waiting = False  # the caller is blocked on the writer now
         self.error: BaseException | None = None
         self._done: list[Item] = []
         self._lock = threading.Lock()
@@ -146,22 +149,35 @@ class WriteAhead(Generic[Item]):
             self._queue.put_nowait(item)
         except queue.Full:  # the kernel is ahead: it waits for the writer
             t0 = time.perf_counter()
-            while True:
-                try:
-                    self._queue.put(item, timeout=0.5)
-                    break
-                except queue.Full:  # the writer is busy (or stuck on a slow disk): look at it again
-                    self._raise()
+            self._waiting = True
+            try:
+                while True:
+                    try:
+                        self._queue.put(item, timeout=0.5)
+                        break
+                    except queue.Full:  # the writer is busy (or stuck on a slow disk): look at it again
+                        self._raise()
+            finally:
+                self._waiting = False
             self.waited_s += time.perf_counter() - t0
         return self._finished()
+
+    def behind(self) -> bool:
+        """Whether the caller waits on the writer, or will at its next :meth:`put` (the queue
+        is full), or is in :meth:`finish`: the writer may then use the caller's core too."""
+        return self._waiting or (self._thread is not None and self._queue.full())
 
     def finish(self) -> list[Item]:
         """Wait for every queued write; raises the writer's error if one failed. Returns the
         items finished since the last call."""
         if self._thread is not None and self._thread.is_alive():
             t0 = time.perf_counter()
-            self._queue.put(_STOP)
-            self._thread.join()
+            self._waiting = True
+            try:
+                self._queue.put(_STOP)
+                self._thread.join()
+            finally:
+                self._waiting = False
             self.waited_s += time.perf_counter() - t0
         self._raise()
         return self._finished()

@@ -501,8 +501,8 @@ class Renderer:
         The files are written on a writer thread while the kernel renders the next
         frames (``pipeline/frame_writes.py``; ``RenderOptions.write_ahead`` frames in
         flight, 0: in this thread), in order and byte-identical to the serial loop."""
-        from showrender.formats.exr import to_half
-        from showrender.pipeline.frame_writes import WRITE_AHEAD, WriteAhead, split_threads
+        from showrender.formats.exr import set_threads, to_half
+        from showrender.pipeline.frame_writes import EXR_THREADS_AHEAD, WRITE_AHEAD, WriteAhead, split_threads
 
         prep = self.prep
         jobs = [(c, i) for c in unit for i in ([c.start] if c.still else range(c.start, c.stop))]
@@ -513,9 +513,12 @@ class Renderer:
 
         def write(job) -> None:
             nonlocal written
+            if depth > 0:  # the kernel waiting on the writer leaves its core to the compression
+                set_threads(behind_pool if writer.behind() else EXR_THREADS_AHEAD)
             written += self._write_frame(*job, fingerprint, movie)
 
         depth = WRITE_AHEAD if self.opts.write_ahead is None else self.opts.write_ahead
+        behind_pool = self.exr_threads_behind()
         writer = WriteAhead(write, depth)
         with split_threads(*self.thread_split(depth)):
             try:
@@ -549,6 +552,19 @@ class Renderer:
         if depth > 0:  # never more than the caller's count: a Dask worker runs torch on one thread
             return self.opts.threads or min(torch.get_num_threads(), kernel_threads()), EXR_THREADS_AHEAD
         return self.opts.threads or torch.get_num_threads(), usable_cores()
+
+    def exr_threads_behind(self) -> int:
+        """OpenEXR's pool while the kernel's thread waits on the writer thread: the cores the
+        kernel and the writer have between them (torch's count before the split, or
+        ``RenderOptions.threads`` + the writer's), at most this process's cores. A Dask
+        worker runs torch on one thread, so its writer keeps one pool thread (the other
+        core is the other worker's)."""
+        from showrender.pipeline.frame_writes import EXR_THREADS_AHEAD, usable_cores
+
+        import torch
+
+        share = self.opts.threads + 1 if self.opts.threads else torch.get_num_threads()
+        return max(EXR_THREADS_AHEAD, min(usable_cores(), share))
 
     def _write_frame(self, chunk: Chunk, i: int, half, fingerprint: str, movie: Movie | None) -> int:
         """One image's files (PNG if previews are on, then the EXR) and its movie frame;

@@ -66,6 +66,79 @@ def test_writes_happen_in_order_on_another_thread_at_most_depth_behind():
     assert done[-1] == 3
 
 
+def test_behind_says_when_the_caller_waits_on_the_writer():
+    gate = threading.Event()
+    seen: list[tuple[int, bool]] = []
+
+    def write(item):
+        if item == 0:
+            gate.wait(5)
+        seen.append((item, w.behind()))
+
+    w = WriteAhead(write, depth=2)
+    w.put(0)
+    for _ in range(100):          # the writer takes 0 and holds it
+        if w._queue.empty():
+            break
+        time.sleep(0.01)
+    assert not w.behind()         # the caller runs ahead freely
+    w.put(1)
+    w.put(2)                      # the queue is full: the caller's next put waits
+    assert w.behind()
+    blocked = threading.Thread(target=w.put, args=(3,))
+    blocked.start()
+    blocked.join(0.2)
+    assert blocked.is_alive() and w.behind()
+    gate.set()
+    blocked.join(5)
+    w.finish()
+    assert [i for i, _ in seen] == [0, 1, 2, 3]
+    assert seen[0][1]             # 0 finished with 1 and 2 queued and 3 waiting: behind
+    assert not w.behind() and w.waited_s > 0.15
+
+    held = threading.Event()
+    in_finish: list[bool] = []
+
+    def slow(item):
+        held.wait(5)
+        in_finish.append(w2.behind())
+
+    w2 = WriteAhead(slow, depth=2)
+    w2.put(0)
+    threading.Timer(0.5, held.set).start()
+    w2.finish()                   # the caller waits in finish(): what is left is written behind it
+    assert in_finish == [True]
+
+
+def test_the_exr_pool_takes_the_kernels_core_while_the_kernel_waits(tmp_path, monkeypatch):
+    """With a writer slower than the kernel, OpenEXR's pool grows to the 2 cores the kernel
+    and the writer share (``--threads 1`` + the writer) while the kernel waits, and back to
+    one pool thread when it runs again; the files are those of the serial loop."""
+    import showrender.formats.exr as exr
+    from showrender.pipeline.frame_writes import usable_cores
+
+    if usable_cores() < 2:
+        pytest.skip("needs 2 usable cores")
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    serial = files(render(show, tmp_path / "serial", write_ahead=0).out)
+    pools: list[int] = []
+    real_set, real_write = exr.set_threads, exr.write_exr
+
+    def set_threads(count=None):
+        pools.append(count)
+        real_set(count)
+
+    def slow_write(*args, **kw):
+        time.sleep(0.05)          # a slow disk: the kernel (48x32 pixels) outruns the writer
+        return real_write(*args, **kw)
+
+    monkeypatch.setattr(exr, "set_threads", set_threads)
+    monkeypatch.setattr(exr, "write_exr", slow_write)
+    out = render(show, tmp_path / "ahead", write_ahead=2, threads=1).out
+    assert 2 in pools and 1 in pools[1:]
+    assert files(out) == serial
+
+
 def test_a_failed_write_stops_the_writer_and_is_raised_in_the_callers_thread():
     written = []
 
