@@ -209,8 +209,10 @@ def zip_level_settable() -> bool:
 def _zip_level(level: int | None):
     """OpenEXR's ZIP level for the file written in the block. The level is the library's
     process-wide default, which a file's header reads as it is made, so it is set under a
-    lock and put back after the file (any other OpenEXR writer in the process keeps the
-    library's own default). Without the C call: the library's default, the same format."""
+    lock (two levelled writes never mix) and put back after the file. A write without a
+    level takes no lock: one made in another thread during a levelled write would get that
+    level (still standard ZIP, the same pixels). A render writes its EXRs on one thread, so
+    it does not happen there. Without the C call: the library's default, the same format."""
     fn = _zip_level_function() if level is not None else None
     if fn is None:
         yield
