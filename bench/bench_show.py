@@ -429,8 +429,8 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
     time there is at least the larger of them and at least half their sum."""
     import os
 
-    from showrender.pipeline.show_render import Chunk, Movie, Prepared, Renderer, RenderOptions, keep_freed_memory, \
-        plan_units
+    from showrender.pipeline.show_render import Chunk, Movie, MovieEncoder, Prepared, Renderer, RenderOptions, \
+        keep_freed_memory, plan_units, render_unit
 
     width, height = size
     venue = make_venue(width, height, 24)
@@ -453,13 +453,19 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
             print(f"warning: {note}")
         keep_freed_memory()  # as render_show's units run
         c0, w0, t0 = time.process_time(), time.perf_counter(), time.thread_time()
+        depth = renderer.write_depth()
+        encoder = MovieEncoder(show.exposure_ev, depth) if depth > 0 else None
         closing = 0.0
-        for unit in units:  # each unit its movie segment, joined at the end, as render_show does
-            segment = movie.segment(unit, "")
-            renderer.render(unit, segment)
+        try:
+            for unit in units:  # each unit its movie segment, joined at the end, as render_show does
+                render_unit(renderer, movie, unit, "", None, encoder)
             t1 = time.perf_counter()
-            segment.close()  # x264's last frames, in the kernel's thread
+            if encoder is not None:
+                encoder.finish()  # the last unit's movie frames, behind the files
             closing += time.perf_counter() - t1
+        finally:
+            if encoder is not None:
+                encoder.abort()
         movie.join(units, [""] * len(units))
         cpu, wall, mine = time.process_time() - c0, time.perf_counter() - w0, time.thread_time() - t0
         split = renderer.thread_split(2 if ahead is None else ahead)
@@ -474,8 +480,8 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
           + " after")
     behind = renderer.exr_threads_behind() if hasattr(renderer, "exr_threads_behind") else split[1]
     print(f"the kernel's thread waited on the writer {renderer.writer_wait_s:.1f} s of the {wall:.1f} s wall "
-          f"(a full queue, each unit's last files; OpenEXR's pool {behind} thread(s) meanwhile) and closed the "
-          f"movie segments in {closing:.1f} s")
+          f"(a full queue, each unit's last files; OpenEXR's pool {behind} thread(s) meanwhile) and waited for "
+          f"the last movie frames {closing:.1f} s")
     print(f"2-hour show ({SHOW_FRAMES} frames): {wall * scale:.2f} h wall at this load; CPU {cpu * scale:.2f} h "
           f"(kernel thread {mine * scale:.2f} h, writing {rest * scale:.2f} h), so on the idle 2-core machine at "
           f"least {max(mine, rest, cpu / 2) * scale:.2f} h")
@@ -608,13 +614,19 @@ def main() -> None:
         movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
         t0 = time.perf_counter()
         units = plan_units([Chunk(seg, seg.start, seg.stop) for seg in segs])
+        depth = renderer.write_depth()
+        encoder = MovieEncoder(show.exposure_ev, depth) if depth > 0 else None
         closing = 0.0
-        for unit in units:  # each unit its movie segment, joined at the end, as render_show does
-            segment = movie.segment(unit, "")
-            renderer.render(unit, segment)
+        try:
+            for unit in units:  # each unit its movie segment, joined at the end, as render_show does
+                render_unit(renderer, movie, unit, "", None, encoder)
             t1 = time.perf_counter()
-            segment.close()  # x264's last frames, in the kernel's thread
+            if encoder is not None:
+                encoder.finish()  # the last unit's movie frames, behind the files
             closing += time.perf_counter() - t1
+        finally:
+            if encoder is not None:
+                encoder.abort()
         movie.join(units, [""] * len(units))
         t_files = time.perf_counter() - t0
     print(f"with files ({args.motion_samples} motion sample(s) per moving frame): "

@@ -1,22 +1,25 @@
 """A show's frame files written beside the kernel: one writer thread behind a bounded queue.
 
 The kernel (torch, the main thread) renders frame ``n + 1`` while the writer
-thread turns frame ``n`` into its files (display transform, PNG, EXR, the
-movie's frame). Every step of the writer releases the GIL (OpenImageIO's
-PNG, OpenEXR's compression, PyAV's encoder and numpy's table lookup), and
-none of them starts torch's intra-op threads, so the writer costs the
-kernel one core's share and no second OpenMP team (docs/show.md, "Frame
-writes", has the measured split).
+thread turns frame ``n`` into its files (PNG, EXR) and hands it on to the
+movie's encoder thread (``show_render.MovieEncoder``, a second
+:class:`WriteAhead`: the display transform and the H.264 frame). Every step
+of the writers releases the GIL (OpenImageIO's PNG, OpenEXR's compression,
+PyAV's encoder and numpy's table lookup), and none of them starts torch's
+intra-op threads, so they cost the kernel no second OpenMP team
+(docs/show.md, "Frame writes", has the measured split).
 
-The guarantees of the serial loop hold: frames are written in order by one
-thread, so the files on disk are always a prefix of the serial render's,
-byte for byte; a write error stops the writer at that frame, the frames
+The guarantees of the serial loop hold: the frames' files are written in
+order by one thread, so the EXRs and PNGs on disk are always a prefix of the
+serial render's, byte for byte, and a movie segment appears whole (renamed
+into place when its encoder closes it, which may be while the next unit's
+frames are written); a write error stops the writer at that frame, the frames
 after it are not written, and the error is raised in the caller's thread
 at its next :meth:`WriteAhead.put` or at :meth:`WriteAhead.finish`; on any
 other way out (Ctrl-C, a kernel error) :meth:`WriteAhead.abort` lets the
 writer finish the frame it is on and stops it before the caller goes on,
-so nothing is written after the caller has moved on (the movie is aborted
-after the writer stopped touching it).
+so nothing is written after the caller has moved on (the movie's encoder is
+stopped after the writer, and its open segments aborted).
 """
 
 from __future__ import annotations
@@ -35,6 +38,11 @@ Item = TypeVar("Item")
 # more memory (a 1920x1080 half frame is 12 MB), since writing keeps pace or
 # the kernel waits either way. 0 writes in the caller's thread (the serial loop).
 WRITE_AHEAD = 2
+# Frames in flight between the files' writer and the movie's encoder thread (show_render.MovieEncoder):
+# enough for the encoder to lag a unit's end by a hold's repeats (about 0.7 s of x264 at 1280x720,
+# 11 fade frames of the files' writer) without holding up the writer, hence the kernel; each is the
+# half frame (5.5 MB at 1280x720, 12 MB at 1920x1080).
+MOVIE_AHEAD = 12
 # OpenEXR's pool while the writer thread writes: the writer's core compresses (one pool
 # thread measured no slower than the writer compressing itself, and a larger pool takes
 # the kernel's cores); the serial loop keeps one pool thread per core, as before. While

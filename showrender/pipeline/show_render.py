@@ -490,8 +490,8 @@ class Renderer:
             return "new"
         return "incomplete" if missing else "complete"
 
-    def render(self, unit: list[Chunk], movie: Movie | None = None, fingerprint: str = "",
-               on_image: Callable[[Chunk, int], None] | None = None) -> int:
+    def render(self, unit: list[Chunk], movie: MovieSegment | None = None, fingerprint: str = "",
+               on_image: Callable[[Chunk, int], None] | None = None, encoder: MovieEncoder | None = None) -> int:
         """Render and write one unit of chunks with one cold cache, passing each display
         frame to ``movie`` and calling ``on_image(chunk, frame)`` after each image's files;
         returns the EXRs written. Every file of the unit is written (a file from an
@@ -500,9 +500,12 @@ class Renderer:
 
         The files are written on a writer thread while the kernel renders the next
         frames (``pipeline/frame_writes.py``; ``RenderOptions.write_ahead`` frames in
-        flight, 0: in this thread), in order and byte-identical to the serial loop."""
+        flight, 0: in this thread), in order and byte-identical to the serial loop. The
+        movie's frames go from that writer to a :class:`MovieEncoder`'s thread: ``encoder``'s,
+        which goes on encoding after this returns (the caller closes the segment through it),
+        else one of this call's own, finished before it returns."""
         from showrender.formats.exr import set_threads, to_half
-        from showrender.pipeline.frame_writes import EXR_THREADS_AHEAD, WRITE_AHEAD, WriteAhead, split_threads
+        from showrender.pipeline.frame_writes import EXR_THREADS_AHEAD, WriteAhead, split_threads
 
         prep = self.prep
         jobs = [(c, i) for c in unit for i in ([c.start] if c.still else range(c.start, c.stop))]
@@ -515,10 +518,14 @@ class Renderer:
             nonlocal written
             if depth > 0:  # the kernel waiting on the writer leaves its core to the compression
                 set_threads(behind_pool if writer.behind() else EXR_THREADS_AHEAD)
-            written += self._write_frame(*job, fingerprint, movie)
+            written += self._write_frame(*job, fingerprint, frames_to)
 
-        depth = WRITE_AHEAD if self.opts.write_ahead is None else self.opts.write_ahead
+        depth = self.write_depth()
         behind_pool = self.exr_threads_behind()
+        own = encoder is None and movie is not None and depth > 0
+        if own:
+            encoder = MovieEncoder(self.show.exposure_ev, depth)
+        frames_to = encoder.feed(movie) if encoder is not None and movie is not None else movie
         writer = WriteAhead(write, depth)
         with split_threads(*self.thread_split(depth)):
             try:
@@ -534,11 +541,22 @@ class Renderer:
                 for done in writer.finish():
                     if on_image is not None:
                         on_image(done[0], done[1])
+                if own:  # the files' writer has stopped, so nothing more reaches the encoder
+                    encoder.finish()
             finally:
                 writer.abort()  # Ctrl-C or a kernel error: the writer stops before we go on
+                if own:  # then the movie's encoder, which only the writer fed
+                    encoder.abort()
                 self.writer_wait_s += writer.waited_s
         self.light_frames += cache.light_frames
         return written
+
+    def write_depth(self) -> int:
+        """Frames written ahead of the kernel (``RenderOptions.write_ahead``, else
+        ``frame_writes.WRITE_AHEAD``; 0: the serial loop)."""
+        from showrender.pipeline.frame_writes import WRITE_AHEAD
+
+        return WRITE_AHEAD if self.opts.write_ahead is None else self.opts.write_ahead
 
     def thread_split(self, depth: int) -> tuple[int, int]:
         """(torch intra-op threads, OpenEXR pool threads) while a unit renders: with a writer
@@ -577,17 +595,30 @@ class Renderer:
         exr, png = self.out / f"{name}.exr", self.out / f"{name}.png"
         try:
             png_too = has_preview(chunk, self.previews)
-            rgb8 = to_display(half, self.show.exposure_ev) if (png_too or movie is not None) else None
+            # a movie encoded on its own thread makes its display frame there, unless the preview has it
+            own_display = isinstance(movie, SegmentFeed) and not png_too
+            rgb8 = to_display(half, self.show.exposure_ev) if png_too or (movie is not None and not own_display) \
+                else None
             if png_too:
                 write_png(png, _caption(rgb8, caption_text(chunk, i, self.prep.fps)) if self.preview_caption else rgb8)
             write_exr(exr, half, header=self.header(chunk, i, fingerprint), half=True, compression=self.compression,
                       zip_level=EXR_ZIP_LEVEL)
-            if movie is not None:
+            if own_display:
+                movie.add_half(chunk, i, half)
+            elif movie is not None:
                 movie.add(chunk, i, rgb8)
         except ShowrenderError as err:
-            raise ShowrenderError(f"{err} (every file already written is complete; "
-                                  "free some space and rerun with --resume)") from None
+            raise _write_error(err) from None
         return 1
+
+
+def _write_error(err: ShowrenderError) -> ShowrenderError:
+    """A file's write error as the render's one line: what it was, and that what is written stands."""
+    text = str(err)
+    return err if text.endswith(_RESUME_HINT) else ShowrenderError(f"{text} {_RESUME_HINT}")
+
+
+_RESUME_HINT = "(every file already written is complete; free some space and rerun with --resume)"
 
 
 def caption_text(chunk: Chunk, frame: int, fps: float) -> str:
@@ -747,6 +778,87 @@ class MovieSegment:
 
     def abort(self) -> None:
         self.writer.abort()
+
+
+class MovieEncoder:
+    """The movie's frames encoded on a thread of their own (``showrender-movie``), in order,
+    behind the files' writer thread, which hands it each display frame (or the half frame,
+    whose display transform is then made here too).
+
+    x264 (on one thread, so a segment's bytes do not depend on the machine) then runs
+    beside the EXR compression instead of after it. One encoder may serve a run of units:
+    :meth:`close` queues a segment's close, so a unit's last frames (a hold's repeats,
+    about 0.7 s of x264 a 1280x720 unit) are encoded while the next unit renders. An
+    encoding error is raised, as the render's one line, at the writer's next frame, at
+    :meth:`close` or at :meth:`finish`; :meth:`abort` (Ctrl-C, an error elsewhere) stops
+    after the frame it is on and aborts the segments it had not closed (the next
+    ``--resume`` encodes them from the unit's files)."""
+
+    def __init__(self, exposure_ev: float, depth: int):
+        from showrender.pipeline.frame_writes import MOVIE_AHEAD, WriteAhead
+
+        self.exposure_ev = exposure_ev
+        self._open: list[MovieSegment] = []  # segments fed and not yet closed, in order
+        self._finished = False
+        self._thread = WriteAhead(self._encode, max(depth, MOVIE_AHEAD) if depth > 0 else 0, name="showrender-movie")
+
+    def _encode(self, item) -> None:
+        seg, chunk, frame, rgb8, half = item
+        if chunk is None:  # the segment's end
+            seg.close()
+            self._open.remove(seg)
+            return
+        seg.add(chunk, frame, to_display(half, self.exposure_ev) if rgb8 is None else rgb8)
+
+    def put(self, seg: MovieSegment, chunk: Chunk | None, frame: int = 0, rgb8: np.ndarray | None = None,
+            half=None) -> None:
+        """Queue ``seg``'s display frame ``rgb8``, or its (H, W, 3) float16 ``half`` frame to
+        be transformed here (``chunk`` None: close ``seg``); raises an earlier encoding error."""
+        try:
+            self._thread.put((seg, chunk, frame, rgb8, half))
+        except ShowrenderError as err:
+            raise _write_error(err) from None
+
+    def feed(self, seg: MovieSegment) -> SegmentFeed:
+        """What the writer thread hands ``seg``'s frames to."""
+        self._open.append(seg)
+        return SegmentFeed(self, seg)
+
+    def close(self, seg: MovieSegment) -> None:
+        """Close ``seg`` after its last frame (on the encoder's thread)."""
+        self.put(seg, None)
+
+    def finish(self) -> None:
+        """Wait until every queued frame and close is done."""
+        try:
+            self._thread.finish()
+        except ShowrenderError as err:
+            raise _write_error(err) from None
+        self._finished = True
+
+    def abort(self) -> None:
+        """Stop after the frame being encoded; abort every segment not closed (a no-op after
+        :meth:`finish`)."""
+        if self._finished:
+            return
+        self._thread.abort()
+        for seg in self._open:
+            seg.abort()
+        self._open = []
+
+
+class SegmentFeed:
+    """One segment's frames on their way to a :class:`MovieEncoder` (what
+    :meth:`Renderer._write_frame` hands a frame to)."""
+
+    def __init__(self, encoder: MovieEncoder, seg: MovieSegment):
+        self.encoder, self.seg = encoder, seg
+
+    def add(self, chunk: Chunk, frame: int, rgb8: np.ndarray) -> None:
+        self.encoder.put(self.seg, chunk, frame, rgb8=rgb8)
+
+    def add_half(self, chunk: Chunk, frame: int, half) -> None:
+        self.encoder.put(self.seg, chunk, frame, half=half)
 
 
 def write_contact_sheet(prep: Prepared, chunks: list[Chunk], out: Path, png_clean: bool = True) -> Path | None:
@@ -1154,17 +1266,23 @@ def keep_freed_memory() -> bool:
 
 
 def render_unit(renderer: Renderer, movie: Movie | None, unit: list[Chunk], fingerprint: str,
-                on_image: Callable[[Chunk, int], None] | None) -> tuple[int, int]:
+                on_image: Callable[[Chunk, int], None] | None,
+                encoder: MovieEncoder | None = None) -> tuple[int, int]:
     """Render one unit and its movie segment (closed when the unit is complete, removed
-    when it is not); returns (EXRs written, light-frames computed)."""
+    when it is not); returns (EXRs written, light-frames computed). With ``encoder`` the
+    segment is closed by it, once its last frames are encoded, while the next unit renders
+    (the caller finishes the encoder)."""
     seg = movie.segment(unit, fingerprint) if movie is not None else None
     before = renderer.light_frames
     try:
-        written = renderer.render(unit, seg, fingerprint, on_image)
+        written = renderer.render(unit, seg, fingerprint, on_image, encoder)
         if seg is not None:
-            seg.close()
+            if encoder is not None:
+                encoder.close(seg)
+            else:
+                seg.close()
     except BaseException:
-        if seg is not None:
+        if seg is not None and encoder is None:  # an encoder aborts the segments it holds
             seg.abort()
         raise
     return written, renderer.light_frames - before
@@ -1180,6 +1298,9 @@ def render_here(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]
     status = [renderer.status(units[k], f) if opts.resume else "render" for k, f in zip(mine, prints)]
     bar = progress(sum(unit_frames(units[k]) for k, st in zip(mine, status) if st == "complete"))
     results = []
+    # one movie encoder for the run: a unit's last movie frames are encoded beside the next unit's kernel
+    depth = renderer.write_depth()
+    encoder = MovieEncoder(renderer.show.exposure_ev, depth) if movie is not None and depth > 0 else None
     try:
         for k, f, st in zip(mine, prints, status):
             unit = units[k]
@@ -1188,9 +1309,14 @@ def render_here(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]
                     movie.ensure_segment(unit, f)
                 results.append(UnitResult(k, f, st))
                 continue
-            written, light_frames = render_unit(renderer, movie, unit, f, None if bar is None else bar.image)
+            written, light_frames = render_unit(renderer, movie, unit, f, None if bar is None else bar.image,
+                                                encoder)
             results.append(UnitResult(k, f, st, written, light_frames, renderer.cache_bytes))
+        if encoder is not None:
+            encoder.finish()
     finally:
+        if encoder is not None:
+            encoder.abort()
         if bar is not None:
             bar.close()
     return results

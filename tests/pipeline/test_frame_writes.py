@@ -398,3 +398,157 @@ def test_the_movie_is_the_same_bytes_on_any_number_of_cores(tmp_path):
             os.sched_setaffinity(0, before)
 
     assert encode({cores[0]}) == encode(set(cores[:2]))
+
+
+def test_the_movie_is_encoded_on_its_own_thread_beside_the_exr_writes(tmp_path, monkeypatch):
+    """x264 runs on a thread of its own behind the files' writer, so a slow encoder and a
+    slow EXR write overlap instead of adding up; the files and the movie are those of the
+    serial loop."""
+    import showrender.formats.exr as exr
+    from showrender.formats import video
+
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    serial = files(render(show, tmp_path / "serial", write_ahead=0).out)
+    busy = {"exr": 0, "movie": 0, "both": 0}
+    lock = threading.Lock()
+    real_write, real_encode = exr.write_exr, video.VideoWriter.write
+
+    def timed(kind, call, *args, **kw):
+        with lock:
+            busy[kind] += 1
+            if busy["exr"] and busy["movie"]:
+                busy["both"] += 1
+        try:
+            time.sleep(0.02)                   # each long enough for the other to start
+            return call(*args, **kw)
+        finally:
+            with lock:
+                busy[kind] -= 1
+
+    encoders: set[str] = set()
+
+    def encode(self, *args, **kw):
+        encoders.add(threading.current_thread().name)
+        return timed("movie", real_encode, self, *args, **kw)
+
+    monkeypatch.setattr(exr, "write_exr", lambda *a, **kw: timed("exr", real_write, *a, **kw))
+    monkeypatch.setattr(video.VideoWriter, "write", encode)
+    ahead = render(show, tmp_path / "ahead", write_ahead=2)
+    assert encoders == {"showrender-movie"}
+    assert busy["both"] > 0                    # an EXR and a movie frame were written at once
+    assert files(ahead.out) == serial
+
+
+def test_a_movie_write_error_on_the_encoders_thread_is_one_line(tmp_path, monkeypatch):
+    from showrender.errors import FormatError
+    from showrender.formats import video
+
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    calls = {"n": 0}
+    real_encode = video.VideoWriter.write
+
+    def full_disk(self, *args, **kw):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise FormatError(self.path, None, "cannot write video: [Errno 28] No space left on device")
+        return real_encode(self, *args, **kw)
+
+    monkeypatch.setattr(video.VideoWriter, "write", full_disk)
+    with pytest.raises(ShowrenderError) as err:
+        render(show, tmp_path / "out", write_ahead=2)
+    line = str(err.value)
+    assert "\n" not in line and "No space left on device" in line and "rerun with --resume" in line, line
+    assert not [t for t in threading.enumerate() if t.name in ("showrender-movie", "showrender-writer")]
+    for exr_file in (tmp_path / "out").rglob("*.exr"):    # what was written is whole
+        read_exr(exr_file)
+
+
+def _movie_files(found: dict[str, str]) -> dict[str, str]:
+    return {n: d for n, d in found.items() if n.endswith(".mp4")}
+
+
+def test_a_units_last_movie_frames_are_encoded_while_the_next_unit_renders(tmp_path, monkeypatch):
+    """One encoder serves the run: a unit's segment is closed on the encoder's thread after
+    the next unit has started, so a hold's repeats no longer hold up the kernel."""
+    from showrender.pipeline import show_render
+
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    serial = files(render(show, tmp_path / "serial", write_ahead=0).out)
+    second = threading.Event()
+    started = {"n": 0}
+    real_render, real_close = show_render.Renderer.render, show_render.MovieSegment.close
+    closes: list[tuple[str, bool]] = []
+
+    def render_unit(self, *args, **kw):
+        started["n"] += 1
+        if started["n"] == 2:
+            second.set()
+        return real_render(self, *args, **kw)
+
+    def close(self):  # the first unit's close waits for the second unit: a deadlock if it ran first
+        closes.append((threading.current_thread().name, second.wait(5) if not closes else True))
+        return real_close(self)
+
+    monkeypatch.setattr(show_render.Renderer, "render", render_unit)
+    monkeypatch.setattr(show_render.MovieSegment, "close", close)
+    ahead = render(show, tmp_path / "ahead", write_ahead=2)
+    assert started["n"] == 2
+    assert closes == [("showrender-movie", True), ("showrender-movie", True)]
+    assert files(ahead.out) == serial
+
+
+def test_a_segment_that_fails_behind_the_next_unit_is_one_line_and_resume_encodes_it(tmp_path, monkeypatch):
+    from showrender.errors import FormatError
+    from showrender.pipeline import show_render
+
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    serial = files(render(show, tmp_path / "serial", write_ahead=0).out)
+    real_close = show_render.MovieSegment.close
+
+    def full_disk(self):
+        self.abort()
+        raise FormatError(self.writer.path, None, "cannot write video: [Errno 28] No space left on device")
+
+    monkeypatch.setattr(show_render.MovieSegment, "close", full_disk)
+    out = tmp_path / "out"
+    with pytest.raises(ShowrenderError) as err:
+        render(show, out, write_ahead=2)
+    line = str(err.value)
+    assert "\n" not in line and "No space left on device" in line and line.count("rerun with --resume") == 1, line
+    assert not [t for t in threading.enumerate() if t.name in ("showrender-movie", "showrender-writer")]
+    assert not list(out.rglob(".*tmp*"))                 # no half-written segment is left
+    for exr_file in out.rglob("*.exr"):                  # what was written is whole
+        read_exr(exr_file)
+    monkeypatch.setattr(show_render.MovieSegment, "close", real_close)
+    resumed = files(render(show, out, write_ahead=2, resume=True).out)
+    assert _movie_files(resumed) == _movie_files(serial)
+    assert {n: d for n, d in resumed.items() if n.endswith((".exr", ".png"))} == \
+        {n: d for n, d in serial.items() if n.endswith((".exr", ".png"))}
+
+
+def test_ctrl_c_between_units_stops_the_encoder_and_leaves_no_partial_segment(tmp_path, monkeypatch):
+    from showrender.pipeline import show_render
+
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    serial = files(render(show, tmp_path / "serial", write_ahead=0).out)
+    real_render = show_render.Renderer.render
+    started = {"n": 0}
+
+    def interrupted(self, *args, **kw):
+        started["n"] += 1
+        if started["n"] == 2:  # the first unit's movie frames may still be on the encoder's queue
+            raise KeyboardInterrupt
+        return real_render(self, *args, **kw)
+
+    monkeypatch.setattr(show_render.Renderer, "render", interrupted)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        render(show, out, write_ahead=2)
+    assert not [t for t in threading.enumerate() if t.name == "showrender-movie" and t.is_alive()]
+    assert not list(out.rglob(".*tmp*"))
+    for seg in (out / "segments").glob("*.mp4"):       # a segment there was closed whole
+        from showrender.formats.video import probe_video
+        assert probe_video(seg)["frames"] > 0
+    monkeypatch.setattr(show_render.Renderer, "render", real_render)
+    resumed = files(render(show, out, write_ahead=2, resume=True).out)
+    assert _movie_files(resumed) == _movie_files(serial)
