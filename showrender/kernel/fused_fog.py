@@ -14,7 +14,9 @@ map the lookup, grey gobos fetch one channel (six template variants). A
 light's map comes with a bound table made here on first use (kernel/shadow.py
 "Bounds"): one division finds a sample's cube cell, whose minimum and maximum
 settle most samples as exactly lit or exactly shadowed, so only those near a
-shadow's edge pay for the filter's atan2, acos and four texels.
+shadow's edge pay for the filter's atan2, acos and four texels. Before the
+table, the ray runs (kernel/shadow.py "Ray runs", made here once per fixture
+position and camera) settle most samples with a few compares and no lookup.
 
 The transcendental functions (acos, atan2, exp) are branch-free polynomials
 written here (Cephes' single-precision ones, errors of a few 1e-7), so that
@@ -56,6 +58,7 @@ _KERNEL = r"""
 
 // Inlined whatever gcc's heuristics say: a call left in a `#pragma omp simd` loop keeps it scalar.
 #define SR_INLINE inline __attribute__((always_inline))
+#define SR_INLINE_LAMBDA __attribute__((always_inline))
 
 namespace {
 
@@ -214,6 +217,283 @@ void bound_table(const Texel* t, int rows, int n, float* out, int threads) {
     }
 }
 
+// ---- Ray runs (shadow.py "Ray runs"): where along each camera ray every point is exactly lit or shadowed ----
+// The least texel of boxes of one map. Small boxes (the pieces of a ray near a surface or a shadow's
+// edge) read the texels or the least of each 4 x 4 or 16 x 16 window at every position (a few
+// windows cover the box, a little more than it at most); large ones a pyramid, whose level l holds
+// the least of each aligned 2^l x 2^l block (partial blocks at the right and bottom edges take
+// what they have): four blocks at the level as large as the box cover it, up to twice its size.
+struct MinPyramid {
+    int rows, width;
+    std::vector<std::vector<float>> level;  // level[l]: (ceil(rows / 2^l), ceil(width / 2^l)) row-major
+    std::vector<int> lrows, lcols;
+    std::vector<float> window4, window16;  // (rows, width): least of [r, r + w) x [c, c + w), clipped
+
+    // negate: the pyramid of minus the texels (its minima are minus the maxima)
+    template <typename Texel>
+    MinPyramid(const Texel* t, int rows_, int threads, bool negate) : rows(rows_), width(2 * rows_) {
+        level.emplace_back(static_cast<size_t>(rows) * width);
+        lrows.push_back(rows); lcols.push_back(width);
+        #pragma omp parallel for num_threads(threads)
+        for (int64_t i = 0; i < static_cast<int64_t>(rows) * width; ++i) {
+            const float value = texel(t, static_cast<int>(i));
+            level[0][i] = negate ? -value : value;
+        }
+        while (lrows.back() > 1 || lcols.back() > 1) {
+            const int pr = lrows.back(), pc = lcols.back(), nr = (pr + 1) / 2, nc = (pc + 1) / 2;
+            std::vector<float> next(static_cast<size_t>(nr) * nc);
+            const std::vector<float>& prev = level.back();
+            for (int r = 0; r < nr; ++r)
+                for (int c = 0; c < nc; ++c) {
+                    float m = prev[(2 * r) * static_cast<size_t>(pc) + 2 * c];
+                    if (2 * c + 1 < pc) m = std::min(m, prev[(2 * r) * static_cast<size_t>(pc) + 2 * c + 1]);
+                    if (2 * r + 1 < pr) {
+                        m = std::min(m, prev[(2 * r + 1) * static_cast<size_t>(pc) + 2 * c]);
+                        if (2 * c + 1 < pc) m = std::min(m, prev[(2 * r + 1) * static_cast<size_t>(pc) + 2 * c + 1]);
+                    }
+                    next[static_cast<size_t>(r) * nc + c] = m;
+                }
+            level.push_back(std::move(next)); lrows.push_back(nr); lcols.push_back(nc);
+        }
+        window4 = windows(level[0], 4, threads);
+        window16 = windows(window4, 4, threads, 4);
+    }
+
+    // From `base`, the least of each base window (spacing `step` texels) over `count` of them a side:
+    // windows of count x step texels (clipped at the map's edges; columns do not wrap).
+    std::vector<float> windows(const std::vector<float>& base, int count, int threads, int step = 1) const {
+        std::vector<float> across(base.size()), out(base.size());
+        #pragma omp parallel for num_threads(threads)
+        for (int r = 0; r < rows; ++r)
+            for (int c = 0; c < width; ++c) {
+                float m = base[static_cast<size_t>(r) * width + c];
+                for (int k = 1; k < count && c + k * step < width; ++k)
+                    m = std::min(m, base[static_cast<size_t>(r) * width + c + k * step]);
+                across[static_cast<size_t>(r) * width + c] = m;
+            }
+        #pragma omp parallel for num_threads(threads)
+        for (int r = 0; r < rows; ++r)
+            for (int c = 0; c < width; ++c) {
+                float m = across[static_cast<size_t>(r) * width + c];
+                for (int k = 1; k < count && r + k * step < rows; ++k)
+                    m = std::min(m, across[static_cast<size_t>(r + k * step) * width + c]);
+                out[static_cast<size_t>(r) * width + c] = m;
+            }
+        return out;
+    }
+
+    // The least texel of rows r0..r1 and columns c0..c1 (inclusive, inside the map), or less.
+    float box(int r0, int r1, int c0, int c1) const {
+        const int er = r1 - r0 + 1, ec = c1 - c0 + 1;
+        for (int w : {1, 4, 16}) {  // the finest windows of which a dozen cover the box
+            const int nr = (er + w - 1) / w, nc = (ec + w - 1) / w;
+            if (nr * nc > (w == 1 ? 16 : 12)) continue;
+            const std::vector<float>& m = w == 1 ? level[0] : (w == 4 ? window4 : window16);
+            float v = m[static_cast<size_t>(r0) * width + c0];
+            for (int i = 0; i < nr; ++i)
+                for (int j = 0; j < nc; ++j)
+                    v = std::min(v, m[static_cast<size_t>(r0 + i * w) * width + c0 + j * w]);
+            return v;
+        }
+        const int extent = std::max(r1 - r0, c1 - c0) + 1;
+        int l = 0;
+        while ((1 << l) < extent) ++l;  // blocks of 2^l: the box spans at most two a side
+        l = std::min(l, static_cast<int>(level.size()) - 1);
+        const std::vector<float>& m = level[l];
+        const int nc = lcols[l], br0 = r0 >> l, br1 = r1 >> l, bc0 = c0 >> l, bc1 = c1 >> l;
+        float v = m[static_cast<size_t>(br0) * nc + bc0];
+        v = std::min(v, m[static_cast<size_t>(br0) * nc + bc1]);
+        v = std::min(v, m[static_cast<size_t>(br1) * nc + bc0]);
+        return std::min(v, m[static_cast<size_t>(br1) * nc + bc1]);
+    }
+
+    // The same with columns c0..c1 taken modulo the width (longitude wraps); a span of a whole
+    // turn or more is every column.
+    float wrapped(int r0, int r1, int64_t c0, int64_t c1) const {
+        if (c1 - c0 + 1 >= width) return box(r0, r1, 0, width - 1);
+        int64_t a = ((c0 % width) + width) % width, b = a + (c1 - c0);
+        if (b < width) return box(r0, r1, static_cast<int>(a), static_cast<int>(b));
+        return std::min(box(r0, r1, static_cast<int>(a), width - 1), box(r0, r1, 0, static_cast<int>(b - width)));
+    }
+};
+
+// What the 2x2 filter answers for every point of the ball (centre c, light at the origin, world
+// axes, radius rho; metres, in double), for sure, with the march's float32 arithmetic: 1 (lit:
+// the least texel it may read for any direction in the ball's cap is at least the largest limit
+// r (1 - FOG_BIAS_REL) - FOG_BIAS_M of its points), 0 (shadowed: the greatest texel is below
+// the least limit), or -1 (not known). `slack`: how far (metres) the march's float32 position and
+// distance may stray from the exact ones.
+inline int ball_state(const MinPyramid& low, const MinPyramid& high, double cx, double cy, double cz, double rho,
+                      double slack) {
+    const double pi = 3.14159265358979323846, rows = low.rows, scale = rows / pi;
+    const double d = std::sqrt(cx * cx + cy * cy + cz * cz);
+    rho += slack;
+    // The march's limit in float32: r clamped to kMinDistance, (1 - bias_rel) and bias_m as floats.
+    const double keep = static_cast<double>(1.0f - FOG_BIAS_REL), bias = static_cast<double>(FOG_BIAS_M);
+    const double r_up = std::max(d + rho + slack, static_cast<double>(kMinDistance)) * (1.0 + 1e-6);
+    const double limit_up = r_up * keep - bias + 1e-6 * r_up + 1e-7;
+    const double r_down = std::max(d - rho - slack, static_cast<double>(kMinDistance)) * (1.0 - 1e-6);
+    const double limit_down = r_down * keep - bias - 1e-6 * r_down - 1e-7;
+    // The texels the filter may read: rows floor(y) and floor(y) + 1, columns floor(x) and
+    // floor(x) + 1 (wrapping), x and y the cap's texel coordinates (direction_texel's, less 0.5)
+    // widened by a tenth of a texel for the float32 polynomials' errors (far less).
+    const double margin = 0.1;
+    int r0 = 0, r1 = low.rows - 1;
+    int64_t c0 = 0, c1 = low.width - 1;
+    if (d > rho * (1.0 + 1e-9) && d > 1e-12) {  // else the ball holds the light: every direction
+        const double beta = std::asin(std::min(rho / d, 1.0));
+        const double lat = std::asin(std::max(std::min(cz / d, 1.0), -1.0));
+        const double y_lo = (0.5 * pi - std::min(lat + beta, 0.5 * pi)) * scale - 0.5;
+        const double y_hi = (0.5 * pi - std::max(lat - beta, -0.5 * pi)) * scale - 0.5;
+        r0 = static_cast<int>(std::min(std::max(std::floor(y_lo - margin), 0.0), rows - 1));
+        r1 = static_cast<int>(std::min(std::max(std::floor(y_hi + margin) + 1.0, 0.0), rows - 1));
+        if (std::fabs(lat) + beta < 0.5 * pi - 1e-9) {  // no pole in the cap: a longitude range
+            const double half = std::asin(std::min(std::sin(beta) / std::cos(lat), 1.0));
+            const double x = std::atan2(cy, cx) * scale + (rows - 0.5);
+            c0 = static_cast<int64_t>(std::floor(x - half * scale - margin));
+            c1 = static_cast<int64_t>(std::floor(x + half * scale + margin)) + 1;
+        }
+    }
+    if (static_cast<double>(low.wrapped(r0, r1, c0, c1)) >= limit_up) return 1;
+    if (d - rho - slack > 0 && -static_cast<double>(high.wrapped(r0, r1, c0, c1)) < limit_down) return 0;
+    return -1;
+}
+
+// A block's runs along its rays: [lit0, lit0_end] and [lit1, lit1_end] lit, [dark, dark_end]
+// shadowed for sure (lo > hi: none).
+struct Runs { float v[6]; };
+constexpr int kRunValues = 6;
+
+// A light with a map but no runs: every block's are these (none), so the same code reads them.
+constexpr float kNoRunsValues[16 * 6] = {
+#define SR_NONE 3e38f, -3e38f, 3e38f, -3e38f, 3e38f, -3e38f
+    SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE,
+    SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE};
+#undef SR_NONE
+const float* const kNoRuns = kNoRunsValues;
+
+// Pixels a side of a run block: 4 in the 16 x 16 tiles relight makes, else the whole tile.
+inline int run_block(int64_t size) {
+    return size == 256 ? 4 : static_cast<int>(std::lround(std::sqrt(static_cast<double>(size))));
+}
+
+// The runs of the rays of one group: directions within `alpha` radians of the unit `axis`, `o`
+// the camera minus the light. The group's points between s0 and s1 lie in the ball around
+// o + s_m axis of radius (s1 - s0) / 2 + 2 s1 sin(alpha / 2); the walk from 0 to `end` proves
+// each piece lit or shadowed, doubling the piece after a proof and halving it after a failure
+// down to `shortest`, then steps over what it cannot prove; the two longest lit runs and the
+// longest shadowed one are kept (ends rounded inwards to float).
+inline Runs ray_runs(const MinPyramid& low, const MinPyramid& high, const double* o, const double* axis,
+                     double alpha, double end, double piece, double shortest) {
+    const double spread = 2.0 * std::sin(0.5 * alpha), onorm = std::sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);
+    // Two lit runs and one shadowed, the widest seen from the light: a beam's K samples lie in
+    // the piece of the ray inside its cone, so a run's share of them goes with its angle.
+    double best[3][2] = {{1, -1}, {1, -1}, {1, -1}}, width[3] = {-1, -1, -1};
+    auto angle = [&](double a, double b) {  // between o + a axis and o + b axis, from the light
+        const double p[3] = {o[0] + a * axis[0], o[1] + a * axis[1], o[2] + a * axis[2]};
+        const double q[3] = {o[0] + b * axis[0], o[1] + b * axis[1], o[2] + b * axis[2]};
+        const double cx = p[1] * q[2] - p[2] * q[1], cy = p[2] * q[0] - p[0] * q[2], cz = p[0] * q[1] - p[1] * q[0];
+        return std::atan2(std::sqrt(cx * cx + cy * cy + cz * cz), p[0] * q[0] + p[1] * q[1] + p[2] * q[2]);
+    };
+    auto keep = [&](int state, double a, double b) {
+        const double w = angle(a, b);
+        if (state == 0) {
+            if (w > width[2]) { best[2][0] = a; best[2][1] = b; width[2] = w; }
+        } else if (w > width[0]) {
+            best[1][0] = best[0][0]; best[1][1] = best[0][1]; width[1] = width[0];
+            best[0][0] = a; best[0][1] = b; width[0] = w;
+        } else if (w > width[1]) {
+            best[1][0] = a; best[1][1] = b; width[1] = w;
+        }
+    };
+    double s = 0, run = 0, step = shortest;
+    int state = -1;  // the run being walked: its state and where it began
+    while (s < end) {
+        const double s1 = std::min(s + piece, end), mid = 0.5 * (s + s1);
+        const double rho = 0.5 * (s1 - s) + s1 * spread;
+        // the march's float32 sample position and distance: within some ulps of |o| + s
+        const double slack = 2e-6 * (onorm + s1 + 1.0);
+        const int got = ball_state(low, high, o[0] + mid * axis[0], o[1] + mid * axis[1], o[2] + mid * axis[2], rho,
+                                   slack);
+        if (got < 0 && piece > shortest) {
+            piece = std::max(0.5 * piece, shortest);
+            continue;
+        }
+        const double next = got < 0 ? std::min(s + step, end) : s1;  // unknown: step over, longer each time
+        if (got != state) {
+            if (state >= 0) keep(state, run, s);
+            state = got; run = s;
+        }
+        step = got < 0 ? 2.0 * step : shortest;
+        if (got >= 0) piece *= 2.0;
+        s = next;
+    }
+    if (state >= 0) keep(state, run, end);
+    Runs out;
+    for (int k = 0; k < 3; ++k) {
+        float lo = static_cast<float>(best[k][0]), hi = static_cast<float>(best[k][1]);
+        if (static_cast<double>(lo) < best[k][0]) lo = std::nextafter(lo, 3e38f);  // inwards, never outwards
+        if (static_cast<double>(hi) > best[k][1]) hi = std::nextafter(hi, -3e38f);
+        if (!(best[k][1] > best[k][0])) { lo = 3e38f; hi = -3e38f; }
+        out.v[2 * k] = lo; out.v[2 * k + 1] = hi;
+    }
+    // stored as lit0, lit0_end, dark, dark_end, lit1, lit1_end
+    std::swap(out.v[2], out.v[4]); std::swap(out.v[3], out.v[5]);
+    return out;
+}
+
+// The runs (tiles, blocks, 6) float of the rays of the listed tiles, per block of run_block(size)
+// pixels a side (a tile's pixels row-major; not 256 pixels: one block, the whole tile, which must
+// then be square). The other tiles' values are not written.
+template <typename Texel>
+void lit_runs(const Texel* t, int rows, const float* light, const float* camera, int64_t size,
+              const int64_t* tile_list, int64_t count, const float* view, const float* t_max, float* out,
+              int threads) {
+    const MinPyramid low(t, rows, threads, false), high(t, rows, threads, true);
+    const int block = run_block(size), side = size == 256 ? 16 : block, blocks = side / block;
+    const double o[3] = {static_cast<double>(camera[0]) - light[0], static_cast<double>(camera[1]) - light[1],
+                         static_cast<double>(camera[2]) - light[2]};
+    #pragma omp parallel num_threads(threads)
+    {
+    std::vector<double> unit(3 * static_cast<size_t>(block) * block);  // the block's ray directions
+    #pragma omp for schedule(dynamic, 4)
+    for (int64_t job = 0; job < count * blocks * blocks; ++job) {
+        const int64_t tile = tile_list[job / (blocks * blocks)];
+        const int cell = static_cast<int>(job % (blocks * blocks)), by = cell / blocks, bx = cell % blocks;
+        const float* v = view + tile * size * 3;
+        const float* tm = t_max + tile * size;
+        float* dst = out + (tile * blocks * blocks + cell) * kRunValues;
+        double axis[3] = {0, 0, 0}, end = 0;
+        double (*dirs)[3] = reinterpret_cast<double (*)[3]>(unit.data());
+        int real = 0;
+        for (int y = by * block; y < (by + 1) * block; ++y)
+            for (int x = bx * block; x < (bx + 1) * block; ++x) {
+                const int p = y * side + x;
+                const double vx = v[3 * p], vy = v[3 * p + 1], vz = v[3 * p + 2];
+                const double len = std::sqrt(vx * vx + vy * vy + vz * vz);
+                if (!(len > 0.5) || !(tm[p] > 0)) continue;  // padding: no ray
+                dirs[real][0] = vx / len; dirs[real][1] = vy / len; dirs[real][2] = vz / len;
+                for (int k = 0; k < 3; ++k) axis[k] += dirs[real][k];
+                end = std::max(end, static_cast<double>(tm[p]));
+                ++real;
+            }
+        Runs runs;
+        for (int k = 0; k < kRunValues; ++k) runs.v[k] = k % 2 ? -3e38f : 3e38f;  // none
+        if (real > 0) {
+            const double alen = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+            for (int k = 0; k < 3; ++k) axis[k] /= alen;
+            double cos_min = 1.0;  // the block's cone: the widest ray from its mean axis
+            for (int q = 0; q < real; ++q)
+                cos_min = std::min(cos_min, dirs[q][0] * axis[0] + dirs[q][1] * axis[1] + dirs[q][2] * axis[2]);
+            // and a little more: the march's rays are float32 directions, not exactly unit
+            const double alpha = std::acos(std::max(std::min(cos_min, 1.0), -1.0)) + 1e-6;
+            runs = ray_runs(low, high, o, axis, alpha, end * (1 + 1e-6) + 1e-6, 0.25, 0.05);
+        }
+        for (int k = 0; k < kRunValues; ++k) dst[k] = runs.v[k];
+    }
+    }
+}
+
 // fog.cone_interval for one ray (branch-free, so a tile's rays share the vector lanes).
 inline void cone_interval(float cos_half, float z0, float zd, float c0, float b, float t_max,
                           float& ta, float& tb) {
@@ -255,24 +535,31 @@ struct Item {
     int rows;
     const float* bounds;     // its bound table (6, cells, cells, 2) (shadow.py "Bounds")
     int cells;
+    const float* runs;       // its ray runs for this item's tile (blocks, 6) (shadow.py "Ray runs")
 };
+
+// An array of the per-ray arrays below: a tile's length and 64 bytes more. At 4 KB each, the
+// arrays a march reads side by side (a dozen, with the ray runs) started on the same cache sets
+// and thrashed the 8-way L1 (measured: the shadowed march 15 % slower); 64 bytes apart, they do not.
+constexpr int kRow = kMaxTile + 16;
 
 // The rays of one item that cross the beam, one array per quantity (the vector lanes take
 // consecutive rays): interval start and step, b = (camera - fixture) . d, |w|^2 - (t + b)^2,
 // the direction on the beam frame's and on world axes, and each step's jitter.
 struct Rays {
-    float ta[kMaxTile], dt[kMaxTile], b[kMaxTile], perp2[kMaxTile];
-    float dx[kMaxTile], dy[kMaxTile], dz[kMaxTile], vx[kMaxTile], vy[kMaxTile], vz[kMaxTile];
-    float a0[kMaxTile], a1[kMaxTile], a2[kMaxTile];  // the sums, per channel
-    int pixel[kMaxTile];
-    std::vector<float> jitter;  // (steps, kMaxTile)
+    float ta[kRow], dt[kRow], b[kRow], perp2[kRow];
+    float dx[kRow], dy[kRow], dz[kRow], vx[kRow], vy[kRow], vz[kRow];
+    float a0[kRow], a1[kRow], a2[kRow];  // the sums, per channel
+    float lit0[kRow], lit0_end[kRow], dark[kRow], dark_end[kRow], lit1[kRow], lit1_end[kRow];
+    int pixel[kRow];
+    std::vector<float> jitter;  // (steps, kRow)
 };
 
 // A shadowed march's per-step arrays, one per ray: the weight, how lit (1, 0; -1: to filter),
 // the sample's distance along the ray, the bias's limit; the rays left to the filter.
 struct Shadowed {
-    float w[kMaxTile], lit[kMaxTile], s[kMaxTile], limit[kMaxTile], filtered[kMaxTile];
-    int open[kMaxTile];
+    float w[kRow], lit[kRow], s[kRow], limit[kRow], filtered[kRow], table[kRow];
+    int open[kRow], ask[kRow];
 };
 
 // What every sample of an item's march reads: its beam and fog (copied into the march's
@@ -363,7 +650,7 @@ void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
     float* __restrict o0 = rays.a0; float* __restrict o1 = rays.a1; float* __restrict o2 = rays.a2;
     for (int i = 0; i < count; ++i) { o0[i] = 0.0f; o1[i] = 0.0f; o2[i] = 0.0f; }
     for (int k = 0; k < steps; ++k) {
-        const float* __restrict jk = rays.jitter.data() + k * kMaxTile;
+        const float* __restrict jk = rays.jitter.data() + k * kRow;
         #pragma omp simd
         for (int i = 0; i < count; ++i) {
             const float s = ta_[i] + (static_cast<float>(k) + jk[i]) * dt_[i];
@@ -379,12 +666,38 @@ void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
     }
 }
 
-// The same for a light with a map. Each step in three passes over the rays: (1) the weights,
-// and each sample's bound-table cell (shadow.py "Bounds": one division), which says for most
-// samples that the filter would answer exactly 1 or 0; (2) the filter (an atan2, an acos and
-// four texels) for the samples it could not settle only, gathered into a short list; (3) the
-// gobo and the sums.
+// The same for a light with a map. Each step in passes over the rays: (1) the weights, and
+// whether the sample lies in one of its ray block's runs (shadow.py "Ray runs": made once per
+// fixture position, they say for most samples that the filter would answer exactly 1 or 0, with
+// a few compares); (2) for the samples outside them, gathered into a short list, the bound-table cell
+// (shadow.py "Bounds": one division), which settles most of the rest as exactly 1 or 0; (3) the
+// filter (an atan2, an acos and four texels) for the samples neither could settle, gathered
+// into a shorter list; (4) the gobo and the sums.
 constexpr int kVector = 8;  // float lanes of a 256-bit vector
+
+// The indices of the negative values among values[0, count) into list, in order, padded to
+// whole vectors with the last one repeated (the padding's results are written twice, the same);
+// returns how many there are, unpadded. Whole vectors: a sample is settled or filtered by the
+// same instructions wherever it falls in the list (a loop's scalar tail divides exactly, its
+// vector body by a reciprocal), so the lists change no bit of the result.
+SR_INLINE int negative_lanes(const float* __restrict values, int count, int* __restrict list) {
+    int n = 0;
+#if defined(__AVX__)
+    for (int g = 0; g < count; g += kVector) {  // the sign bits of a vector at once
+        unsigned m = static_cast<unsigned>(_mm256_movemask_ps(_mm256_loadu_ps(values + g)));
+        if (count - g < kVector) m &= (1u << (count - g)) - 1u;
+        for (; m; m &= m - 1) list[n++] = g + __builtin_ctz(m);
+    }
+#else
+    for (int i = 0; i < count; ++i) {  // branch-free
+        list[n] = i;
+        n += values[i] < 0 ? 1 : 0;
+    }
+#endif
+    const int padded = (n + kVector - 1) / kVector * kVector;
+    for (int q = n; q < padded; ++q) list[q] = list[n - 1];
+    return n;
+}
 
 template <int GOBO, typename Texel>
 void march_rays_shadowed(const Item<Texel>& it, Rays& rays, Shadowed& sh, int count, int steps) {
@@ -402,41 +715,52 @@ void march_rays_shadowed(const Item<Texel>& it, Rays& rays, Shadowed& sh, int co
     float* __restrict o0 = rays.a0; float* __restrict o1 = rays.a1; float* __restrict o2 = rays.a2;
     float* __restrict w_ = sh.w; float* __restrict lit_ = sh.lit;
     float* __restrict s_ = sh.s; float* __restrict lim_ = sh.limit;
+    const float* __restrict l0_ = rays.lit0; const float* __restrict l0e_ = rays.lit0_end;
+    const float* __restrict l1_ = rays.lit1; const float* __restrict l1e_ = rays.lit1_end;
+    const float* __restrict d_ = rays.dark; const float* __restrict de_ = rays.dark_end;
     int* __restrict open_ = sh.open;
+    int* __restrict ask_ = sh.ask;
     for (int i = 0; i < count; ++i) { o0[i] = 0.0f; o1[i] = 0.0f; o2[i] = 0.0f; }
     for (int k = 0; k < steps; ++k) {
-        const float* __restrict jk = rays.jitter.data() + k * kMaxTile;
-        #pragma omp simd
-        for (int i = 0; i < count; ++i) {  // (1) how lit each sample is: 1, 0, or -1 (the filter decides)
+        const float* __restrict jk = rays.jitter.data() + k * kRow;
+        // (1) lit (1) or shadowed (0) for sure, or -2: the table decides. Whole vectors in the
+        // vector lanes, the rest one at a time, as a loop's scalar tail: so each sample's weight
+        // is rounded as it was before the runs (whose compares alone would let gcc vectorise the
+        // tail with 128-bit vectors, whose reciprocals round differently).
+        auto classify = [&](int i) SR_INLINE_LAMBDA {
             const float s = ta_[i] + (static_cast<float>(k) + jk[i]) * dt_[i];
             float z, r, inv_r;
             w_[i] = sample_weight(c, s, b_[i], perp2_[i], dz_[i], z, r, inv_r);
-            const float wx = ox + s * vx_[i], wy = oy + s * vy_[i], wz = oz + s * vz_[i];
-            const float limit = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
-            const int cell = cube_cell(wx, wy, wz, cells);
-            const float lo = bounds[2 * cell], hi = bounds[2 * cell + 1];
-            const bool seen = std::max(std::max(std::fabs(wx), std::fabs(wy)), std::fabs(wz)) > 0;
-            lit_[i] = !seen ? -1.0f : (limit <= lo ? 1.0f : (limit > hi ? 0.0f : -1.0f));
-            s_[i] = s; lim_[i] = limit;
+            // bitwise, not short-circuit: a branch in the loop would keep it scalar
+            const bool lit = ((s >= l0_[i]) & (s <= l0e_[i])) | ((s >= l1_[i]) & (s <= l1e_[i]));
+            const bool dark = (s >= d_[i]) & (s <= de_[i]);
+            lit_[i] = lit ? 1.0f : (dark ? 0.0f : -2.0f);
+            s_[i] = s; lim_[i] = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
+        };
+        const int whole = count / kVector * kVector;
+        #pragma omp simd
+        for (int i = 0; i < whole; ++i) classify(i);
+        for (int q = 0; q < kVector - 1; ++q) {  // an early exit: gcc 12 keeps this loop scalar
+            if (whole + q >= count) break;
+            classify(whole + q);
         }
-        int open = 0;  // (2) the list of samples left to the filter
-#if defined(__AVX__)
-        for (int g = 0; g < count; g += kVector) {  // the sign bits of a vector of lit_ (-1: open), at once
-            unsigned m = static_cast<unsigned>(_mm256_movemask_ps(_mm256_loadu_ps(lit_ + g)));
-            if (count - g < kVector) m &= (1u << (count - g)) - 1u;
-            for (; m; m &= m - 1) open_[open++] = g + __builtin_ctz(m);
+        // (2) the samples outside the runs: the bound table says 1, 0, or -1 (the filter decides)
+        const int asked = negative_lanes(lit_, count, ask_);
+        float* __restrict t_ = sh.table;
+        for (int g = 0; g < asked; g += kVector) {  // whole vectors (the list's last entry repeated)
+            #pragma omp simd
+            for (int j = g; j < g + kVector; ++j) {
+                const int i = ask_[j];
+                const float s = s_[i], limit = lim_[i];
+                const float wx = ox + s * vx_[i], wy = oy + s * vy_[i], wz = oz + s * vz_[i];
+                const int cell = cube_cell(wx, wy, wz, cells);
+                const float lo = bounds[2 * cell], hi = bounds[2 * cell + 1];
+                const bool seen = std::max(std::max(std::fabs(wx), std::fabs(wy)), std::fabs(wz)) > 0;
+                t_[j] = !seen ? -1.0f : (limit <= lo ? 1.0f : (limit > hi ? 0.0f : -1.0f));
+            }
         }
-#else
-        for (int i = 0; i < count; ++i) {  // branch-free
-            open_[open] = i;
-            open += lit_[i] < 0 ? 1 : 0;
-        }
-#endif
-        // Whole vectors only (the last entry repeated): a sample is filtered by the same
-        // instructions wherever it falls in the list (a loop's scalar tail divides exactly,
-        // its vector body by a reciprocal), so the table changes no bit of the result.
-        const int listed = (open + kVector - 1) / kVector * kVector;
-        for (int q = open; q < listed; ++q) open_[q] = open_[open - 1];
+        for (int q = 0; q < asked; ++q) lit_[ask_[q]] = t_[q];
+        const int listed = negative_lanes(lit_, count, open_);  // (3) the samples left to the filter
         float* __restrict f_ = sh.filtered;
         for (int g = 0; g < listed; g += kVector) {  // a vector at a time: no scalar tail
             #pragma omp simd
@@ -447,9 +771,9 @@ void march_rays_shadowed(const Item<Texel>& it, Rays& rays, Shadowed& sh, int co
                 f_[j] = filtered_lit(texels, rows, ox + s * vx_[i], oy + s * vy_[i], oz + s * vz_[i], 1.0f / r, lim_[i]);
             }
         }
-        for (int q = 0; q < open; ++q) lit_[open_[q]] = f_[q];
+        for (int q = 0; q < listed; ++q) lit_[open_[q]] = f_[q];
         #pragma omp simd
-        for (int i = 0; i < count; ++i) {  // (3) the gobo and the sums
+        for (int i = 0; i < count; ++i) {  // (4) the gobo and the sums
             const float s = s_[i];
             const float z = c.fz + s * dz_[i];
             add_sample<GOBO>(w_[i] * lit_[i], s, z, dx_[i], dy_[i], c, gobo, gs, stride, o0[i], o1[i], o2[i]);
@@ -477,7 +801,8 @@ void fog_items_raw(
     const float* __restrict isw, const float* __restrict col, const int64_t* __restrict gb,
     const float* __restrict gi, const float* __restrict st, const float* __restrict ss, const float* __restrict an,
     const Texel* __restrict texels, const int64_t* __restrict map_offset, const int64_t* __restrict map_rows,
-    const float* __restrict bounds, const int64_t* __restrict bound_offset, float* __restrict o, int threads) {
+    const float* __restrict bounds, const int64_t* __restrict bound_offset, const float* __restrict runs,
+    const int64_t* __restrict runs_offset, float* __restrict o, int threads) {
     std::vector<int64_t> group{0};  // where each run of items of one (look, tile) starts
     for (int64_t a = 1; a < items; ++a)
         if (lk[a] != lk[a - 1] || ti[a] != ti[a - 1]) group.push_back(a);
@@ -489,7 +814,7 @@ void fog_items_raw(
     Rays rays;
     std::vector<Shadowed> shadow_arrays(1);  // on the heap: 36 KB more than an OpenMP thread's stack may hold
     Shadowed& shadowed = shadow_arrays[0];
-    rays.jitter.assign(static_cast<size_t>(steps) * kMaxTile, 0.0f);
+    rays.jitter.assign(static_cast<size_t>(steps) * kRow, 0.0f);
     float ta_all[kMaxTile], tb_all[kMaxTile];
     #pragma omp for schedule(dynamic, 4)
     for (int64_t g = 0; g < groups; ++g) {
@@ -515,6 +840,9 @@ void fog_items_raw(
         it.texels = it.rows > 0 ? texels + map_offset[l] : nullptr;
         it.bounds = it.rows > 0 ? bounds + bound_offset[l] : nullptr;
         it.cells = 2 * std::max(1, it.rows / BOUND_CELL_ROWS);  // shadow.bound_cells
+        // its ray runs: 16 blocks of 4 x 4 pixels a tile of 256 (lit_runs), else one; none: the sentinel
+        it.runs = it.rows > 0 && runs != nullptr && runs_offset[l] >= 0
+                  ? runs + runs_offset[l] + t * (size == 256 ? 16 : 1) * kRunValues : kNoRuns;
         const float cos_h = ch[nl];
         // Pass 1: the cone interval of every ray of the tile, side by side in the vector lanes.
         const int64_t first = t * size;
@@ -546,7 +874,12 @@ void fog_items_raw(
             rays.dx[count] = dx; rays.dy[count] = dy; rays.dz[count] = dz;
             rays.vx[count] = vx; rays.vy[count] = vy; rays.vz[count] = vz;
             const float* jk = jt + (first + p) * kmax;
-            for (int64_t k = 0; k < steps; ++k) rays.jitter[k * kMaxTile + count] = jk[k];
+            for (int64_t k = 0; k < steps; ++k) rays.jitter[k * kRow + count] = jk[k];
+            if (it.rows > 0) {  // a light with a map: its ray runs (none where there are none)
+                const float* q = it.runs + (size == 256 ? ((p >> 4) >> 2) * 4 + ((p & 15) >> 2) : 0) * kRunValues;
+                rays.lit0[count] = q[0]; rays.lit0_end[count] = q[1]; rays.dark[count] = q[2];
+                rays.dark_end[count] = q[3]; rays.lit1[count] = q[4]; rays.lit1_end[count] = q[5];
+            }
             rays.pixel[count++] = static_cast<int>(p);
         }
         if (count == 0) continue;
@@ -582,16 +915,29 @@ extern "C" void showrender_fog(
     const float* jt, const float* cam, const float* lp, const float* pi, const float* fr, const float* hf,
     const float* ch, const float* th, const float* isw, const float* col, const int64_t* gb, const float* gi,
     const float* st, const float* ss, const float* an, const void* texels, int half_maps,
-    const int64_t* map_offset, const int64_t* map_rows, const float* bounds, const int64_t* bound_offset, float* o,
-    int threads) {
+    const int64_t* map_offset, const int64_t* map_rows, const float* bounds, const int64_t* bound_offset,
+    const float* runs, const int64_t* runs_offset, float* o, int threads) {
     if (half_maps)
         fog_items_raw(items, size, kmax, gsize, channels, lights, steps, tiles, lk, li, ti, vd, tm, jt, cam, lp, pi,
                       fr, hf, ch, th, isw, col, gb, gi, st, ss, an, static_cast<const uint16_t*>(texels),
-                      map_offset, map_rows, bounds, bound_offset, o, threads);
+                      map_offset, map_rows, bounds, bound_offset, runs, runs_offset, o, threads);
     else
         fog_items_raw(items, size, kmax, gsize, channels, lights, steps, tiles, lk, li, ti, vd, tm, jt, cam, lp, pi,
                       fr, hf, ch, th, isw, col, gb, gi, st, ss, an, static_cast<const float*>(texels),
-                      map_offset, map_rows, bounds, bound_offset, o, threads);
+                      map_offset, map_rows, bounds, bound_offset, runs, runs_offset, o, threads);
+}
+
+// The ray runs (tiles, blocks, 6) float of the listed tiles' rays for the light at `light` with the
+// map of `rows` rows at `texels` (shadow.py "Ray runs"); the other tiles' values are not written.
+extern "C" void showrender_fog_runs(const void* texels, int half_map, int64_t rows, const float* light,
+                                    const float* camera, int64_t size, const int64_t* tile_list, int64_t count,
+                                    const float* view, const float* t_max, float* out, int threads) {
+    if (half_map)
+        lit_runs(static_cast<const uint16_t*>(texels), static_cast<int>(rows), light, camera, size, tile_list,
+                 count, view, t_max, out, threads);
+    else
+        lit_runs(static_cast<const float*>(texels), static_cast<int>(rows), light, camera, size, tile_list,
+                 count, view, t_max, out, threads);
 }
 
 // The bound table (6, n, n, 2) float of the map of `rows` rows at `texels` (shadow.py "Bounds").
@@ -606,13 +952,23 @@ extern "C" void showrender_fog_bounds(const void* texels, int half_map, int64_t 
 
 # showrender_fog's arguments in order: sizes and flags as C integers, arrays as addresses.
 _I64, _PTR, _INT = ctypes.c_int64, ctypes.c_void_p, ctypes.c_int
-_ARGTYPES = [_I64] * 8 + [_PTR] * 21 + [_INT] + [_PTR] * 5 + [_INT]
+_ARGTYPES = [_I64] * 8 + [_PTR] * 21 + [_INT] + [_PTR] * 7 + [_INT]
+_RUNS_ARGTYPES = [_PTR, _INT, _I64, _PTR, _PTR, _I64, _PTR, _I64, _PTR, _PTR, _PTR, _INT]
 _BOUND_ARGTYPES = [_PTR, _INT, _I64, _I64, _PTR, _INT]
 _MODULE = None
 _BOUNDS_ENTRY = None
+_RUNS_ENTRY = None
 _PROBLEM: str | None = None
 # The bound tables made so far, by the map buffer they were made from (id of scene.shadow_texels).
 _TABLES: dict[int, dict] = {}
+# The ray runs made so far, by the camera rays they were made for (id of the fog scene's view_dirs).
+_RUNS: dict[int, dict] = {}
+RUN_VALUES = 6  # per block: lit, lit end, shadowed, shadowed end, lit, lit end (shadow.py "Ray runs")
+
+
+def run_blocks(size: int) -> int:
+    """Run blocks per tile of ``size`` pixels: 16 blocks of 4 x 4 in relight's 16 x 16 tiles, else one."""
+    return 16 if size == 256 else 1
 
 
 def _source(text: str) -> str:
@@ -623,7 +979,7 @@ def _source(text: str) -> str:
 
 def _build():
     """The compiled entry point, built on first use (once per machine, some seconds)."""
-    global _MODULE, _BOUNDS_ENTRY, _PROBLEM
+    global _MODULE, _BOUNDS_ENTRY, _RUNS_ENTRY, _PROBLEM
     if _MODULE is None and _PROBLEM is None:
         flags = ["-O3", "-fopenmp", "-march=native", "-ffast-math"]
         if platform.machine().lower() in ("x86_64", "amd64"):
@@ -639,7 +995,10 @@ def _build():
         if _MODULE is not None:  # the same library (torch's cache has it now): its second entry point
             _BOUNDS_ENTRY, _PROBLEM = load_entry("showrender_fused_fog", sources, flags, ["-fopenmp", "-lm"],
                                                  "showrender_fog_bounds", _BOUND_ARGTYPES)
-            if _BOUNDS_ENTRY is None:
+            if _BOUNDS_ENTRY is not None:
+                _RUNS_ENTRY, _PROBLEM = load_entry("showrender_fused_fog", sources, flags, ["-fopenmp", "-lm"],
+                                                   "showrender_fog_runs", _RUNS_ARGTYPES)
+            if _BOUNDS_ENTRY is None or _RUNS_ENTRY is None:
                 _MODULE = None
     return _MODULE
 
@@ -706,6 +1065,90 @@ def bound_tables(source: torch.Tensor, texels: torch.Tensor, offset: torch.Tenso
     return bounds, bound_offset
 
 
+def ray_runs(distances: torch.Tensor, light: torch.Tensor, camera: torch.Tensor, view: torch.Tensor,
+             t_max: torch.Tensor, tiles: torch.Tensor | None = None) -> torch.Tensor:
+    """(Nt, B, 6) float32 ray runs of one light with a map (shadow.py "Ray runs"), B = ``run_blocks(S)``:
+    per block of rays, two runs of the ray parameter ``s`` (metres from the camera) where every point
+    ``camera + s * view`` of every ray of the block is exactly lit by ``shadow_lookup`` (the 2x2
+    filter gives 1.0, with the march's float32 arithmetic) and one where every one is exactly
+    shadowed (0.0), as (lit, lit end, shadowed, shadowed end, lit, lit end); none: 3e38, -3e38.
+
+    Args: distances (H, 2 H) float16/float32 map around ``light`` (3,) world metres; camera (3,);
+    view (Nt, S, 3) unit ray directions, tile order (a tile's pixels row-major; S = 256 or a
+    square); t_max (Nt, S) ray lengths, metres (0: no ray); tiles: the tiles to do (long), default
+    all (the others are left with no runs).
+    """
+    if _build() is None:
+        raise RuntimeError(f"the fused fog kernel is not available: {_PROBLEM}")
+    height, width = distances.shape
+    if width != 2 * height or distances.dtype not in (torch.float16, torch.float32):
+        raise ValueError(f"a (H, 2 H) float16 or float32 map expected, found {distances.dtype} {tuple(distances.shape)}")
+    distances = distances.detach().contiguous()
+    if distances.data_ptr() % 4:  # halves are read in aligned pairs
+        distances = distances.clone()
+    view = view.detach().float().contiguous()
+    t_max = t_max.detach().float().contiguous()
+    count, size = t_max.shape
+    if view.shape != (count, size, 3) or size > 1024 or (size != 256 and round(size ** 0.5) ** 2 != size):
+        raise ValueError(f"rays (Nt, S, 3) and lengths (Nt, S) of square tiles expected, "
+                         f"found {tuple(view.shape)} {tuple(t_max.shape)}")
+    tiles = torch.arange(count) if tiles is None else tiles.detach().long().contiguous()
+    if tiles.numel() and (int(tiles.min()) < 0 or int(tiles.max()) >= count):
+        raise ValueError("a tile outside the rays")
+    light = light.detach().float().contiguous()
+    camera = camera.detach().float().contiguous()
+    out = torch.empty((count, run_blocks(size), RUN_VALUES))
+    out[..., 0::2], out[..., 1::2] = 3e38, -3e38
+    _RUNS_ENTRY(distances.data_ptr(), distances.dtype == torch.float16, height, light.data_ptr(), camera.data_ptr(),
+                size, tiles.data_ptr(), tiles.numel(), view.data_ptr(), t_max.data_ptr(), out.data_ptr(),
+                torch.get_num_threads())
+    return out
+
+
+def scene_runs(scene, texels: torch.Tensor, offset: torch.Tensor, rows: torch.Tensor,
+               lights: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(runs, runs_offset): the ray runs (``ray_runs``) of the scene's fog rays for its first
+    ``lights`` lights with a map, one after the other, flat, and where each light's start (L,)
+    long, -1 for a light without.
+
+    Made on the first call for a fixture position (the light's position and map) and camera rays
+    (the fog scene's ``view_dirs``, ``t_max`` and ``camera_pos``), and kept while those rays
+    live: a fixture's pan, tilt, zoom, gobo and the fog change nothing in them, so a venue's
+    runs are made once, by the first frame with fog.
+    """
+    view = scene.view_dirs
+    entry = _RUNS.get(id(view))
+    if entry is None or entry["ref"]() is not view or entry["t_max"]() is not scene.t_max:
+        key = id(view)
+        entry = {"ref": weakref.ref(view, lambda _, key=key: _RUNS.pop(key, None)),
+                 "t_max": weakref.ref(scene.t_max), "rays": {}, "joined": {}}
+        _RUNS[key] = entry
+    camera = tuple(float(x) for x in scene.camera_pos.tolist())
+    source = scene.shadow_texels
+    version = None if source.is_inference() else source._version
+    keys = []
+    for l in range(lights):
+        o, h = int(offset[l]), int(rows[l])
+        if h <= 0:
+            keys.append(None)
+            continue
+        key = (id(source), version, o, h, tuple(float(x) for x in scene.light_pos[l].tolist()), camera)
+        if key not in entry["rays"]:
+            entry["rays"][key] = ray_runs(texels[o: o + 2 * h * h].view(h, 2 * h), scene.light_pos[l],
+                                          scene.camera_pos, view, scene.t_max).reshape(-1)
+        keys.append(key)
+    used = tuple(dict.fromkeys(k for k in keys if k is not None))
+    if used not in entry["joined"]:
+        starts, start = {}, 0
+        for k in used:
+            starts[k], start = start, start + entry["rays"][k].numel()
+        joined = entry["rays"][used[0]] if len(used) == 1 else torch.cat([entry["rays"][k] for k in used])
+        entry["joined"][used] = (joined, starts)
+    runs, starts = entry["joined"][used]
+    runs_offset = torch.tensor([starts[k] if k is not None else -1 for k in keys], dtype=torch.long)
+    return runs, runs_offset
+
+
 def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, steps: int, out: torch.Tensor) -> None:
     """Add the fog of ``items`` (A, 3) long (look, light, tile) into ``out`` (N * Nt, S, 3), tile
     order, as ``relight._shade_fog`` and an ``index_add_`` would (CPU, float32).
@@ -727,6 +1170,7 @@ def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, step
     lights_all = scene.light_pos.shape[0]
     texels = getattr(scene, "shadow_texels", None)
     bounds, bound_offset = None, torch.zeros(lights_all, dtype=torch.long)
+    runs, runs_offset = None, torch.full((lights_all,), -1, dtype=torch.long)
     if texels is None:
         texels = torch.zeros(0)
         offset = rows = torch.zeros(lights_all, dtype=torch.long)
@@ -773,6 +1217,13 @@ def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, step
             ends = bound_offset + torch.where(rows[:lights] > 0, 12 * cells * cells, 0)
             if bounds.dtype != torch.float32 or not bounds.is_contiguous() or int(ends.max()) > bounds.numel():
                 raise ValueError("a bound table outside its buffer (float32 expected)")
+            # the ray runs of the fog rays (where a ray is lit or shadowed for sure: no lookup)
+            runs, runs_offset = scene_runs(scene, texels, offset, rows, lights)
+            ends = torch.where(runs_offset >= 0, runs_offset + tiles * run_blocks(size) * RUN_VALUES, 0)
+            if runs.dtype != torch.float32 or not runs.is_contiguous() or runs_offset.shape != (lights,) \
+                    or int(ends.max()) > runs.numel():
+                raise ValueError("ray runs outside their buffer (float32 expected)")
+            runs_offset = torch.cat([runs_offset, torch.full((lights_all - lights,), -1, dtype=torch.long)])
     module(
         items.shape[0], size, k["jitter"].shape[2], k["gobos"].shape[1], k["gobos"].shape[3], int(lights),
         int(steps), tiles, *(k[name].data_ptr() for name in (
@@ -780,5 +1231,6 @@ def fused_fog_add(scene, flat: dict, fog, items: torch.Tensor, lights: int, step
             "half", "cos", "tan", "isw", "rgb", "gobo", "gobos", "sigma_t", "sigma_s", "anisotropy")),
         texels.data_ptr() if texels.numel() else None, texels.dtype == torch.float16,
         offset.data_ptr(), rows.data_ptr(), bounds.data_ptr() if bounds is not None else None,
-        bound_offset.data_ptr(), out.data_ptr(), torch.get_num_threads(),
+        bound_offset.data_ptr(), runs.data_ptr() if runs is not None else None, runs_offset.data_ptr(),
+        out.data_ptr(), torch.get_num_threads(),
     )

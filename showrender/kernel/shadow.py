@@ -150,3 +150,27 @@ def cube_cell(wx: torch.Tensor, wy: torch.Tensor, wz: torch.Tensor, cells: int) 
     u = (a * scale + half).long().clamp(0, cells - 1)
     v = (b * scale + half).long().clamp(0, cells - 1)
     return (face * cells + v) * cells + u
+
+
+# ---- Ray runs: where along a camera ray every point is certainly lit or shadowed ----
+#
+# The bound table still costs each sample its world position, a cube cell (one division) and
+# two fetches: as much, on this CPU, as the rest of the shadowed march's extra work. But the
+# camera rays and a fixture's position and map do not change from frame to frame (only pan,
+# tilt, zoom and gobo do, which move the beam along the rays), so the fused kernel finds once
+# per fixture position and camera, for each 4 x 4 block of fog rays, the runs of the ray
+# parameter s (metres from the camera) over which every point of every ray of the block is
+# exactly lit (the filter gives 1.0, with the march's own float32 arithmetic and bias) or
+# exactly shadowed (0.0): it walks the block's cone from the camera, each piece bounded by a
+# ball (the piece's half length plus the cone's spread), whose cap seen from the light gives
+# the box of texels the filter may read (rows and columns of direction_texel, widened by a
+# tenth of a texel and by the filter's second row and column; a cap over a pole takes every
+# column), whose least and greatest texel (from windows of 4 and 16 texels, or a pyramid)
+# are compared with the largest and least limit of the ball's points. The pieces double
+# after a proof and halve after a failure down to 5 cm. Two lit runs and one shadowed run a
+# block are kept, the widest seen from the light (a beam's samples fill the part of a ray
+# inside its cone, so a run's share of them goes with its angle): lit, lit end, shadowed,
+# shadowed end, lit, lit end, ends rounded inwards. A sample inside a run needs one compare;
+# the others go to the bound table and the filter as before. The runs change no result. They
+# are not part of the file format: ``fused_fog.ray_runs`` makes them, ``fused_fog.scene_runs``
+# keeps them with the camera rays; the torch code does not use them.
