@@ -444,6 +444,9 @@ class _Reader:
                 return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Strobe"}, comment=text)
         if group == "Intensity" and colour in _COLORS:
             return Capability(rng, "ColorIntensity", extra={"color": _COLORS[colour]}, comment=text)
+        if group == "Intensity" and not preset and rng != (0, 255) and _SETTING_CHANNEL.search(
+                re.sub(r"\(.*?\)", "", name)):
+            return _setting_capability(rng, low, text)
         if group == "Intensity" and not preset:
             # a dimmer channel that also blacks out, strobes or snaps to full over parts of its range
             # (QLC+ files put programs and shutters in the Intensity group too: read the text)
@@ -507,3 +510,33 @@ registry("profile").register(Format(
     extensions=(".qxf",),
     read=read,
 ))
+
+
+# An Intensity-group channel named as a setting (QLC+'s Eurolite LED PAR56 "Mode": 0-31 "Dimmer",
+# 32-63 "Decreasing brightness"...; beamZ's "Auto Program": 0-15 "Off"; "Sound Sensitivity",
+# "Dim Mode"): its ranges choose how the fixture runs, they are no fader. Read as one, "Dimmer"
+# made 0-31 a dimmer at 0 % (a red scene rendered black) and "Off" a blackout. Parentheses are
+# left out of the name ("Dimmer (5ch mode)" is a dimmer).
+_SETTING_CHANNEL = re.compile(r"\b(mode|programs?|auto|automation|sound|sensitivity|functions?)\b", re.IGNORECASE)
+
+
+def _setting_capability(rng: tuple[int, int], low: str, text: str) -> Capability:
+    """One range of a setting channel (see ``_SETTING_CHANNEL``) by its text.
+
+    Only the light itself switched off (``LEDs off``, ``Laser off``, ``Blackout``) is dark, and
+    ``on``/``open``/``full`` lit; a program or sound mode off, the manual (dimmer) mode, a dimmer
+    curve or no function leave the DMX channels in control (no function); anything else is a
+    program the model does not run (generic).
+    """
+    if re.search(r"strob", low):
+        return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Strobe"}, comment=text)
+    if re.search(r"black[- ]?out|\b(leds?|laser|lamps?|lights?)\b.*\boff\b", low):
+        return Capability(rng, "Intensity", props={"brightness": (Entity(0.0, "%"), Entity(0.0, "%"))}, comment=text)
+    if re.search(r"\b(open|full|on)\b", low):
+        return Capability(rng, "Intensity", props={"brightness": (Entity(100.0, "%"), Entity(100.0, "%"))},
+                          comment=text)
+    if low == "" or re.search(r"\b(off|no function|nothing|not functional|no effect|manual|dimmer|console|"
+                              r"default|standard|linear)\b", low):
+        return Capability(rng, "NoFunction", comment=text)
+    return Capability(rng, "Generic", comment=text)
+

@@ -127,3 +127,20 @@ def test_show_check_refuses_a_bad_checks_section_at_its_line(tmp_path):
     r = CliRunner().invoke(cli, ["show", "check", str(show)])
     assert r.exit_code == 2, r.output
     assert "line 10: checks.flash.max_flashs: unknown setting" in r.output
+
+
+def test_a_red_scene_of_the_sample_workspace_lights_its_eurolite_pars(tmp_path, shared):
+    """Sample.qxw's chaser 'LST Red Strobo' sets the Eurolite LED PAR56 pars to red at full
+    (R 255, Mode 0 = 'Dimmer', the manual mode); `check` said they never light (peak 0 %)."""
+    out = tmp_path / "cues" / "red.yaml"
+    r = CliRunner().invoke(cli, ["show", "import-qxw", str(shared / "qlcplus/resources/samples/Sample.qxw"),
+                                 "-o", str(out), "--venue", str(ROOT / "venues" / "demo"),
+                                 "--fixtures", str(shared / "libraries" / "qlcplus"), "--chaser", "LST Red Strobo"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(cli, ["check", str(out), "--no-images", "--allow-outside",
+                                 "--json", str(tmp_path / "report.json")])
+    assert r.exit_code == 0, r.output
+    never = {p["fixture"] for p in json.loads((tmp_path / "report.json").read_text())["problems"]
+             if p["kind"] == "never_lit"}
+    assert not never & {"eurolite-led-par-group-1", "eurolite-led-par-group-2",
+                        "stairville-led-par-group-1", "stairville-led-par-group-2"}, never

@@ -115,3 +115,24 @@ def test_intensity_group_ranges_read_by_their_text(shared):
     assert state.intensity * state.shutter_factor() == pytest.approx(1.0)
     ch = prof.channels["Dimmer & Strobe"]
     assert [c.type for c in ch.capabilities] == ["Intensity", "Intensity", "ShutterStrobe", "Intensity"]
+
+
+def test_a_mode_channel_filed_under_intensity_is_no_dimmer(shared):
+    """Eurolite LED PAR56 (the definition Sample.qxw patches): channel 6 "Mode" is filed under
+    Intensity with 0-31 "Dimmer" (the manual RGB mode), 32-63 "Decreasing brightness"... Read as a
+    fader, 0-31 was a dimmer at 0 %, so the workspace's red scene (255,0,0,0,0,0) rendered black and
+    `check` called the pars never lit. beamZ LCB-252's "Auto Program" 0-15 "Off" was a blackout."""
+    prof = qlc_qxf.read(shared / "qlcplus/resources/fixtures/Eurolite/Eurolite-LED-PAR56.qxf")
+    assert [c.type for c in prof.channels["Mode"].capabilities][:3] == ["NoFunction", "Generic", "Generic"]
+    m = FixtureModel(prof, "Mode 1")
+    red = m.evaluate(bytes([255, 0, 0, 0, 0, 0]))
+    assert red.intensity * red.shutter_factor() == pytest.approx(1.0) and red.color == pytest.approx((1.0, 0, 0))
+    beamz = FixtureModel(qlc_qxf.read(_lib(shared, "beamZ/beamZ-LCB-252.qxf")), "6 Ch.")
+    state = beamz.evaluate(beamz.encode(BeamTarget(intensity=1.0))[0])
+    assert state.intensity * state.shutter_factor() * min(state.color) > 0.3, state
+    # what stays: a dimmer whose name has "mode" in brackets, and a light switched off by a setting
+    shocker = qlc_qxf.read(_lib(shared, "Chauvet/Chauvet-Shocker-90-IRC-QRG.qxf"))
+    assert "Intensity" in [c.type for c in shocker.channels["Dimmer (5ch mode)"].capabilities]
+    bar = qlc_qxf.read(_lib(shared, "Stairville/Stairville-LED-BAR-240-8-RGB.qxf"))
+    off = bar.channels["2-channel DMX mode - 1. Channel"].capabilities[0]  # 0-7 "LEDs off"
+    assert off.type == "Intensity" and off.props["brightness"][0].number == 0.0
