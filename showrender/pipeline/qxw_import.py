@@ -149,7 +149,7 @@ class _Converter:
         index = qxf_index(folders)
         free = list(lights)
         used: set[str] = set()
-        raw: list[str] = []
+        raw: dict[tuple[str, int, str], list[str]] = {}  # (maker and model, channels, why) -> the fixtures' names
         unlit: list[str] = []
         for fx in self.ws.fixtures:
             if fx.manufacturer == "Generic" and fx.model == "Generic":
@@ -170,7 +170,7 @@ class _Converter:
                                                  f"(modes: {', '.join(m.name for m in prof.modes)}); first mode used")
                             mode = prof.modes[0].name
                 if source is None:
-                    raw.append(f"{fx.name} ({fx.manufacturer} {fx.model}, {fx.channels} ch: {why})")
+                    raw.setdefault((f"{fx.manufacturer} {fx.model}", fx.channels, why), []).append(fx.name)
                     source, mode, drawn = f"{RAW_PREFIX}{fx.channels}", raw_mode(fx.channels), False
                     parts = [(slug(fx.name), source, mode, fx.address, list(range(fx.channels)))]
                 else:
@@ -196,8 +196,9 @@ class _Converter:
                 pf = PatchedFixture(fid, profile, fx.universe, address, light=light, mode=mode)
                 self.models[fid] = (FixtureModel(load_profile(source), mode), pf)
         if raw:
-            self.warnings.append(f"{len(raw)} fixtures have no usable definition in the folders given; patched as "
-                                 f"raw channel blocks (played and checked, not drawn): {'; '.join(raw)}")
+            self.warnings.append(f"{sum(map(len, raw.values()))} fixtures have no usable definition in the folders "
+                                 f"given; patched as raw channel blocks (played and checked, not drawn): "
+                                 f"{'; '.join(_raw_group(*k, names) for k, names in raw.items())}")
         if unlit:
             self.warnings.append(f"{len(unlit)} fixtures patched without a venue light (the venue has "
                                  f"{len(lights)} lights for {len(lights) + len(unlit)} drawn fixtures; --lights "
@@ -459,3 +460,13 @@ def _efx_cue(n: int, fn: QlcFunction, fade_in: float, hold: float, fade_out: flo
     cue = {"cue": n, "label": fn.name, "up": fade_in, "down": fade_out, "move": fade_in, "hold": round(hold, 6),
            "levels": levels, "effects": effects}
     return cue, {fid for fid, v in effects.items() if v != "off"}
+
+
+def _raw_group(model: str, channels: int, why: str, names: list[str]) -> str:
+    """One model's fixtures in the raw-block warning: by name when alone, else counted with the first three
+    (surfacetesting.qxw has 96 of one user fixture: listing each made a line of 8,000 characters)."""
+    if len(names) == 1:
+        return f"{names[0]} ({model}, {channels} ch: {why})"
+    more = f" and {len(names) - 3} more" if len(names) > 3 else ""
+    return f"{len(names)} x {model} ({channels} ch: {why}): {', '.join(names[:3])}{more}"
+

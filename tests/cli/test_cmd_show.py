@@ -109,6 +109,10 @@ def test_a_real_workspace_imports_into_a_project_that_showrender_check_passes(tm
     assert r.exit_code == 0, r.output
     assert "136 fixtures, 7 cues from chaser 'Full Show', 5 warnings" in r.output
     assert "133 fixtures have no usable definition" in r.output
+    # one model's 96 fixtures counted, not named one by one (the line was 8,000 characters)
+    raw = next(line for line in r.output.splitlines() if "no usable definition" in line)
+    assert "96 x PHS Chorus Step Row 64 Heads (192 ch: no definition): US1 #1, US1 #2, US1 #3 and 93 more" in raw
+    assert len(raw) < 1000, len(raw)
     r = CliRunner().invoke(cli, ["check", str(out), "--no-images", "--json", str(tmp_path / "report.json")])
     assert r.exit_code == 0, r.output
     report = json.loads((tmp_path / "report.json").read_text())
