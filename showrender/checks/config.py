@@ -238,7 +238,10 @@ def _requirement(item, path, where, marks) -> MarkRequirement:
         if k not in allowed:
             raise FormatError(where, f"{path}.{k}", f"unknown setting (expected one of {', '.join(sorted(allowed))})")
     if "mark" not in item or not isinstance(item["mark"], str):
-        raise FormatError(where, f"{path}.mark", "expected a venue mark name")
+        found = f", found {item['mark']!r}" if "mark" in item else ", found none"
+        if isinstance(item.get("mark"), bool):  # YAML 1.1 reads an unquoted ON/OFF/YES/NO as a boolean
+            found += " (YAML reads an unquoted ON, OFF, YES or NO as true or false: quote the mark's name)"
+        raise FormatError(where, f"{path}.mark", f"expected a venue mark name{found}")
     if marks is not None and item["mark"] not in marks:
         raise FormatError(where, f"{path}.mark", f"no mark {item['mark']!r} in the venue (marks: {', '.join(sorted(marks)) or 'none'})")
     if "min_lux" not in item:

@@ -29,3 +29,17 @@ def test_bad_settings_name_the_field(doc, field):
     with pytest.raises(FormatError) as err:
         parse_checks(doc, "show.yaml", marks={"DSC"})
     assert err.value.field == field
+
+
+def test_a_mark_named_off_unquoted_says_yaml_read_a_boolean(tmp_path):
+    """`mark: OFF` (a venue mark named OFF, as an MVR focus point may be) is false in YAML 1.1: the
+    error said only "expected a venue mark name", not what was found nor why."""
+    import yaml
+
+    doc = yaml.safe_load("marks:\n  - {mark: OFF, min_lux: 100}\n")
+    with pytest.raises(FormatError) as err:
+        parse_checks(doc, "show.yaml", marks={"OFF"})
+    assert err.value.field == "checks.marks[0].mark"
+    assert "found False" in str(err.value) and "quote the mark's name" in str(err.value)
+    with pytest.raises(FormatError, match="found 12"):
+        parse_checks({"marks": [{"mark": 12, "min_lux": 1}]}, "show.yaml")
