@@ -93,13 +93,6 @@ _ADD = {"R": "Red", "G": "Green", "B": "Blue", "W": "White", "A": "Amber", "UV":
         "YELLOW": "Yellow", "WHITE": "White", "AMBER": "Amber", "LIME": "Lime"}
 _SUB = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "CYAN": "Cyan", "MAGENTA": "Magenta", "YELLOW": "Yellow"}
 
-#: Colour words of channel-set and slot names (colour macros, virtual wheels), sRGB.
-_COLOR_WORDS = {
-    "red": "#ff0000", "green": "#00ff00", "blue": "#0000ff", "cyan": "#00ffff", "magenta": "#ff00ff",
-    "yellow": "#ffff00", "white": "#ffffff", "amber": "#ffbf00", "orange": "#ff8000", "pink": "#ff80c0",
-    "purple": "#8000ff", "violet": "#8000ff", "lavender": "#b080ff", "lime": "#bfff00", "uv": "#4b0082",
-    "congo": "#4000a0", "turquoise": "#00ffc0", "aqua": "#00ffff", "gold": "#ffd700", "rose": "#ff60a0",
-}
 
 _OPEN_WORDS = re.compile(r"\b(open|on|hole|no\s*function|no\s*strobe|strobe\s*off|empty)\b", re.I)
 _CLOSED_WORDS = re.compile(r"\b(closed?|off|blackout|dark)\b", re.I)
@@ -272,27 +265,6 @@ def _num(v: Any) -> float | None:
 def _unset(pf: float, pt: float) -> bool:
     """A physical range the file left at GDTF's defaults: it says nothing about the fixture."""
     return pf == pt or (min(pf, pt), max(pf, pt)) == (0.0, 1.0)
-
-
-def _color_of_name(text: str) -> str | None:
-    """An sRGB hex for a colour named in a slot or channel-set name (``Deep Red``, ``CTB``), or None."""
-    words = re.findall(r"[a-z]+", text.lower())
-    found = [w for w in words if w in _COLOR_WORDS]
-    if len(found) == 1:
-        return _COLOR_WORDS[found[0]]
-    return None
-
-
-def _kelvin_of_name(text: str) -> float | None:
-    """A colour temperature named in a slot or set name (``CTB 8000K``, ``CTO``), or None."""
-    m = re.search(r"(\d{4,5})\s*k\b", text.lower())
-    if m:
-        return float(m.group(1))
-    if re.search(r"\bcto\b", text.lower()):
-        return 3200.0
-    if re.search(r"\bctb\b", text.lower()):
-        return 8000.0
-    return None
 
 
 def _cie_to_hex(x: float | None, y: float | None) -> str | None:
@@ -500,12 +472,12 @@ class _Reader:
         open_name = not name or bool(_OPEN_WORDS.search(lname)) or lname in ("white", "no gobo", "-")
         if facets >= 2 or (wheel_kind == "Prism" and not open_name):
             return WheelSlot(type="Prism", name=name, facets=facets if facets >= 2 else None)
-        if wheel_kind == "Color" or (wheel_kind != "Gobo" and image is None and (hexc or _color_of_name(lname))):
+        if wheel_kind == "Color" or (wheel_kind != "Gobo" and image is None and (hexc or col.color_of_name(lname))):
             # a colour wheel's slot filters the beam, whatever picture the file gives it
             if open_name:
                 return WheelSlot(type="Open", name=name)
-            named = hexc if hexc and hexc != "#ffffff" else _color_of_name(lname)
-            kelvin = _kelvin_of_name(lname)
+            named = hexc if hexc and hexc != "#ffffff" else col.color_of_name(lname)
+            kelvin = col.kelvin_of_name(lname)
             if named and named != "#ffffff":
                 return WheelSlot(type="Color", name=name, colors=(named,))
             if kelvin is not None:
@@ -804,8 +776,8 @@ class _Reader:
         parts = self._set_ranges(cf, rng[0], rng[1], nbytes) or [(rng[0], rng[1], None)]
         for a, b, cs in parts:
             text = f"{getattr(cs, 'name', '') or ''}" or fname
-            hexc = _color_of_name(text)
-            k = _kelvin_of_name(text)
+            hexc = col.color_of_name(text)
+            k = col.kelvin_of_name(text)
             if hexc:
                 out.append(Capability((a, b), "ColorPreset", extra={"colors": (hexc,), "effectName": text}))
             elif k is not None:

@@ -21,6 +21,7 @@ from typing import Any
 from defusedxml import ElementTree as SafeET
 from defusedxml.common import DefusedXmlException
 
+from showrender.dmx import color as col
 from showrender.errors import FormatError, NotMine
 from showrender.formats.registry import Format, registry
 from showrender.model.fixture import (
@@ -434,6 +435,15 @@ class _Reader:
                               extra={"wheel": wheel_name}, comment=text)
         if wheel_kind and re.fullmatch(r"(open|white|no gobo|open/hole)", low):
             return Capability(rng, "WheelSlot", props={"slotNumber": (Entity(1.0), Entity(1.0))},
+                              extra={"wheel": wheel_name}, comment=text)
+        named = col.color_of_name(text) if wheel_kind == "Color" and not preset and not res1 else None
+        if named is not None and len(text.split()) <= 3 and not re.search(r"\d", text):
+            # a colour named only in the text (older definitions: the Futurelight DJScan250's wheel is
+            # "White", "Dark Blue", "Pink"..., no Res1): a slot of that colour, as the GDTF reader
+            # reads slot names; without it every colour of the wheel rendered white. Only a plain
+            # name: a sentence or a numbered filter ("Filter 4 (Medium Bastard Amber)") may say more
+            n = 1 if named == "#ffffff" else slot_number(WheelSlot(type="Color", name=text, colors=(named,)))
+            return Capability(rng, "WheelSlot", props={"slotNumber": (Entity(n), Entity(n))},
                               extra={"wheel": wheel_name}, comment=text)
         if group == "Shutter":
             if low.startswith("open") or low == "on":

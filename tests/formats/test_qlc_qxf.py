@@ -136,3 +136,21 @@ def test_a_mode_channel_filed_under_intensity_is_no_dimmer(shared):
     bar = qlc_qxf.read(_lib(shared, "Stairville/Stairville-LED-BAR-240-8-RGB.qxf"))
     off = bar.channels["2-channel DMX mode - 1. Channel"].capabilities[0]  # 0-7 "LEDs off"
     assert off.type == "Intensity" and off.props["brightness"][0].number == 0.0
+
+
+def test_a_colour_wheel_named_only_in_its_texts_filters_the_beam(shared):
+    """Futurelight DJScan250 (Sample.qxw's scanners): the colour channel lists "White", "Dark Blue",
+    "Pink", ..., "Cherry Red" with no Res1 colours. They were Generic: every slot rendered white
+    and `color: "#ff0000"` warned that the fixture cannot make colours."""
+    prof = qlc_qxf.read(shared / "qlcplus/resources/fixtures/Futurelight/Futurelight-DJScan250.qxf")
+    m = FixtureModel(prof, "Mode 1")
+    dmx = bytearray(m.encode(BeamTarget(intensity=1.0))[0])
+    assert m.evaluate(dmx).color == pytest.approx((1.0, 1.0, 1.0))  # 0-18 "White": open
+    dmx[2] = 27  # 19-35 "Dark Blue"
+    blue = m.evaluate(dmx).color
+    assert blue[2] > 0.9 and max(blue[:2]) < 0.05, blue
+    dmx, warnings = m.encode(BeamTarget(intensity=1.0, color="#ff0000"))
+    assert dmx[2] == 127 and not warnings  # 127 "Cherry Red"
+    assert m.evaluate(dmx).color == pytest.approx((1.0, 0.0, 0.0))
+    # a text naming no single colour stays a setting of the wheel
+    assert [c.type for c in prof.channels["Colour"].capabilities][-2:] == ["Generic", "Generic"]  # rainbows
