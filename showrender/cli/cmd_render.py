@@ -72,8 +72,8 @@ def _workers(text: str) -> int | None:
               help="Sub-frame samples per moving frame (motion blur)  [default: the show's render.motion_samples]")
 @click.option("--workers", default="auto", show_default=True,
               help="Worker processes of a local Dask cluster, one torch thread each; 1: render in this process; "
-                   "auto: one per core from 250 image-megapixels (images x width x height / 1e6: about 270 "
-                   "images at 1280x720) and one unit per core.")
+                   "auto: one per core on 3 cores or more, from 250 image-megapixels (images x width x height "
+                   "/ 1e6: about 270 images at 1280x720) and one unit per core.")
 @click.option("--scheduler", metavar="tcp://HOST:8786",
               help="Send the units to this Dask cluster (--out, the show and the venue on storage every worker sees).")
 @click.option("--part", metavar="I/N", help="Render only the I-th of N parts (whole units), for a farm's job array.")

@@ -1190,6 +1190,13 @@ class UnitResult:
 # 255) at 640x360; per unit they save about the same share of a unit's cost, so the
 # start is paid back after about this much work whatever the size.
 AUTO_MIN_MEGAPIXELS = 250.0
+# ... and from this many cores. On 2 cores one process keeps about 1.8 of them busy (the
+# kernel's thread, the files' writer and the movie's encoder overlap) and a unit costs 2
+# workers a third more CPU (two processes sharing one L3 and memory bus), so one process won
+# the whole-show bench in two sessions running (2.12 h against 2.64 h at 03:11 UTC on
+# 2026-12-17, 2.16 against 2.42 h the session before; docs/show.md); with more cores than one
+# process can use, a worker per core takes them (not measured here: this machine has 2).
+AUTO_MIN_CORES = 3
 
 
 def parse_part(text: str) -> tuple[int, int]:
@@ -1216,8 +1223,8 @@ def part_units(count: int, part: tuple[int, int] | None) -> list[int]:
 def choose_workers(opts: RenderOptions, images: int, pixels: int, units: int) -> int:
     """Worker processes for a local render: ``opts.workers``, or by default (``--workers
     auto``) one per core for a render of ``images`` images of ``pixels`` pixels each in
-    ``units`` units, from AUTO_MIN_MEGAPIXELS of work and at least one unit per core; one
-    (this process) for less, or on one core."""
+    ``units`` units, from AUTO_MIN_CORES cores, AUTO_MIN_MEGAPIXELS of work and at least
+    one unit per core; one (this process) for less."""
     if opts.workers is not None:
         if opts.workers < 1:
             raise ShowrenderError(f"--workers {opts.workers}: expected 1 or more")
@@ -1227,7 +1234,7 @@ def choose_workers(opts: RenderOptions, images: int, pixels: int, units: int) ->
     except AttributeError:
         cores = os.cpu_count() or 1
     work = images * pixels / 1e6
-    return cores if cores > 1 and units >= cores and work >= AUTO_MIN_MEGAPIXELS else 1
+    return cores if cores >= AUTO_MIN_CORES and units >= cores and work >= AUTO_MIN_MEGAPIXELS else 1
 
 
 # glibc's mallopt parameters (malloc.h): a block above M_MMAP_THRESHOLD bytes is its own mmap,

@@ -323,12 +323,14 @@ def test_progress_counts_every_workers_frames_in_one_bar(cluster, project, tmp_p
 
 
 @pytest.mark.parametrize("images, size, units, cores, expected", [
-    (246, (960, 540), 6, 2, 1),          # the demo show: 127 image-megapixels, in this process
-    (300, (1280, 720), 5, 2, 2),         # 276 image-megapixels at the benchmark's size: 2 workers
-    (300, (640, 360), 5, 2, 1),          # the same images at a quarter of the pixels: not worth a cluster
-    (1200, (640, 360), 20, 2, 2),        # 276 image-megapixels again
-    (5000, (1920, 1080), 1, 2, 1),       # one unit cannot be shared
+    (246, (960, 540), 6, 4, 1),          # the demo show: 127 image-megapixels, in this process
+    (300, (1280, 720), 5, 4, 4),         # 276 image-megapixels at the benchmark's size: a worker per core
+    (300, (640, 360), 5, 4, 1),          # the same images at a quarter of the pixels: not worth a cluster
+    (1200, (640, 360), 20, 4, 4),        # 276 image-megapixels again
+    (5000, (1920, 1080), 1, 4, 1),       # one unit cannot be shared
     (87_840, (1280, 720), 1440, 1, 1),   # one core: no cluster
+    (87_840, (1280, 720), 1440, 2, 1),   # two cores: one process keeps them busy (the whole-show bench)
+    (87_840, (1280, 720), 1440, 3, 3),
     (87_840, (1280, 720), 1440, 16, 16),
 ])
 def test_workers_auto_starts_a_cluster_from_the_measured_work(monkeypatch, images, size, units, cores, expected):
