@@ -1011,10 +1011,9 @@ def fused_fog_problem() -> str | None:
     return _PROBLEM
 
 
-def shadow_bounds(distances: torch.Tensor) -> torch.Tensor:
-    """(6, N, N, 2) float32 bound table of one distance map (H, 2 H) float16 or float32 (shadow.py
-    "Bounds", N = ``shadow.bound_cells(H)``): per ``shadow.cube_cell``, the minimum and maximum of
-    every texel ``shadow_lookup``'s filter may read for a direction in it. Some milliseconds."""
+def _kernel_map(distances: torch.Tensor) -> torch.Tensor:
+    """A distance map (H, 2 H) float16/float32 as the kernel's entry points read it: contiguous,
+    its halves 4-byte aligned; builds the kernel (RuntimeError where it cannot be built)."""
     if _build() is None:
         raise RuntimeError(f"the fused fog kernel is not available: {_PROBLEM}")
     height, width = distances.shape
@@ -1023,6 +1022,15 @@ def shadow_bounds(distances: torch.Tensor) -> torch.Tensor:
     distances = distances.detach().contiguous()
     if distances.data_ptr() % 4:  # halves are read in aligned pairs
         distances = distances.clone()
+    return distances
+
+
+def shadow_bounds(distances: torch.Tensor) -> torch.Tensor:
+    """(6, N, N, 2) float32 bound table of one distance map (H, 2 H) float16 or float32 (shadow.py
+    "Bounds", N = ``shadow.bound_cells(H)``): per ``shadow.cube_cell``, the minimum and maximum of
+    every texel ``shadow_lookup``'s filter may read for a direction in it. Some milliseconds."""
+    distances = _kernel_map(distances)
+    height = distances.shape[0]
     cells = bound_cells(height)
     table = torch.empty((6, cells, cells, 2), dtype=torch.float32)
     _BOUNDS_ENTRY(distances.data_ptr(), distances.dtype == torch.float16, height, cells, table.data_ptr(),
@@ -1078,14 +1086,8 @@ def ray_runs(distances: torch.Tensor, light: torch.Tensor, camera: torch.Tensor,
     square); t_max (Nt, S) ray lengths, metres (0: no ray); tiles: the tiles to do (long), default
     all (the others are left with no runs).
     """
-    if _build() is None:
-        raise RuntimeError(f"the fused fog kernel is not available: {_PROBLEM}")
-    height, width = distances.shape
-    if width != 2 * height or distances.dtype not in (torch.float16, torch.float32):
-        raise ValueError(f"a (H, 2 H) float16 or float32 map expected, found {distances.dtype} {tuple(distances.shape)}")
-    distances = distances.detach().contiguous()
-    if distances.data_ptr() % 4:  # halves are read in aligned pairs
-        distances = distances.clone()
+    distances = _kernel_map(distances)
+    height = distances.shape[0]
     view = view.detach().float().contiguous()
     t_max = t_max.detach().float().contiguous()
     count, size = t_max.shape
