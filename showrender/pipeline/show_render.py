@@ -1192,8 +1192,8 @@ class UnitResult:
 AUTO_MIN_MEGAPIXELS = 250.0
 # ... and from this many cores. On 2 cores one process keeps about 1.8 of them busy (the
 # kernel's thread, the files' writer and the movie's encoder overlap) and a unit costs 2
-# workers a third more CPU (two processes sharing one L3 and memory bus), so one process won
-# the whole-show bench in two sessions running (2.12 h against 2.64 h at 03:11 UTC on
+# workers more CPU (two processes sharing one L3 and memory bus), so one process won the
+# whole-show bench three runs in a row (1.72 h against 1.84 h and 2.12 against 2.64 h on
 # 2026-12-17, 2.16 against 2.42 h the session before; docs/show.md); with more cores than one
 # process can use, a worker per core takes them (not measured here: this machine has 2).
 AUTO_MIN_CORES = 3
