@@ -614,11 +614,7 @@ class Renderer:
 
 def _write_error(err: ShowrenderError) -> ShowrenderError:
     """A file's write error as the render's one line: what it was, and that what is written stands."""
-    text = str(err)
-    return err if text.endswith(_RESUME_HINT) else ShowrenderError(f"{text} {_RESUME_HINT}")
-
-
-_RESUME_HINT = "(every file already written is complete; free some space and rerun with --resume)"
+    return ShowrenderError(f"{err} (every file already written is complete; free some space and rerun with --resume)")
 
 
 def caption_text(chunk: Chunk, frame: int, fps: float) -> str:
@@ -795,12 +791,14 @@ class MovieEncoder:
     ``--resume`` encodes them from the unit's files)."""
 
     def __init__(self, exposure_ev: float, depth: int):
+        """``depth``: the files' writer's (at least 1); the encoder's queue holds at least
+        ``frame_writes.MOVIE_AHEAD`` frames."""
         from showrender.pipeline.frame_writes import MOVIE_AHEAD, WriteAhead
 
         self.exposure_ev = exposure_ev
         self._open: list[MovieSegment] = []  # segments fed and not yet closed, in order
         self._finished = False
-        self._thread = WriteAhead(self._encode, max(depth, MOVIE_AHEAD) if depth > 0 else 0, name="showrender-movie")
+        self._thread = WriteAhead(self._encode, max(depth, MOVIE_AHEAD), name="showrender-movie")
 
     def _encode(self, item) -> None:
         seg, chunk, frame, rgb8, half = item
@@ -813,11 +811,9 @@ class MovieEncoder:
     def put(self, seg: MovieSegment, chunk: Chunk | None, frame: int = 0, rgb8: np.ndarray | None = None,
             half=None) -> None:
         """Queue ``seg``'s display frame ``rgb8``, or its (H, W, 3) float16 ``half`` frame to
-        be transformed here (``chunk`` None: close ``seg``); raises an earlier encoding error."""
-        try:
-            self._thread.put((seg, chunk, frame, rgb8, half))
-        except ShowrenderError as err:
-            raise _write_error(err) from None
+        be transformed here (``chunk`` None: close ``seg``); raises an earlier encoding error
+        as it was (the writer's ``_write_frame`` makes it the render's line)."""
+        self._thread.put((seg, chunk, frame, rgb8, half))
 
     def feed(self, seg: MovieSegment) -> SegmentFeed:
         """What the writer thread hands ``seg``'s frames to."""
@@ -825,8 +821,12 @@ class MovieEncoder:
         return SegmentFeed(self, seg)
 
     def close(self, seg: MovieSegment) -> None:
-        """Close ``seg`` after its last frame (on the encoder's thread)."""
-        self.put(seg, None)
+        """Close ``seg`` after its last frame (on the encoder's thread); raises an earlier
+        encoding error as the render's one line."""
+        try:
+            self.put(seg, None)
+        except ShowrenderError as err:
+            raise _write_error(err) from None
 
     def finish(self) -> None:
         """Wait until every queued frame and close is done."""
