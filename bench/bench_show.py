@@ -419,6 +419,21 @@ def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int
     set_threads(None)
 
 
+def render_units_with_movie(renderer, movie, units, show: Show) -> float:
+    """Every unit and its movie segment through one movie encoder, then the segments joined,
+    as render_show's in-process run does (its Ctrl-C and error handling included); returns
+    the seconds spent after the last unit on its movie frames, behind the files."""
+    from showrender.pipeline.show_render import movie_encoding, render_unit
+
+    with movie_encoding(show.exposure_ev, renderer.write_depth()) as encoder:
+        for unit in units:
+            render_unit(renderer, movie, unit, "", None, encoder)
+        t1 = time.perf_counter()
+    closing = time.perf_counter() - t1
+    movie.join(units, [""] * len(units))
+    return closing
+
+
 def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torch.device, ahead: int | None,
                     compression: str | None, previews: str | None) -> None:
     """The benchmark excerpt through the renderer as ``showrender render`` runs it (the
@@ -429,8 +444,8 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
     time there is at least the larger of them and at least half their sum."""
     import os
 
-    from showrender.pipeline.show_render import Chunk, Movie, MovieEncoder, Prepared, Renderer, RenderOptions, \
-        keep_freed_memory, plan_units, render_unit
+    from showrender.pipeline.show_render import Chunk, Movie, Prepared, Renderer, RenderOptions, keep_freed_memory, \
+        plan_units
 
     width, height = size
     venue = make_venue(width, height, 24)
@@ -453,20 +468,7 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
             print(f"warning: {note}")
         keep_freed_memory()  # as render_show's units run
         c0, w0, t0 = time.process_time(), time.perf_counter(), time.thread_time()
-        depth = renderer.write_depth()
-        encoder = MovieEncoder(show.exposure_ev, depth) if depth > 0 else None
-        closing = 0.0
-        try:
-            for unit in units:  # each unit its movie segment, joined at the end, as render_show does
-                render_unit(renderer, movie, unit, "", None, encoder)
-            t1 = time.perf_counter()
-            if encoder is not None:
-                encoder.finish()  # the last unit's movie frames, behind the files
-            closing += time.perf_counter() - t1
-        finally:
-            if encoder is not None:
-                encoder.abort()
-        movie.join(units, [""] * len(units))
+        closing = render_units_with_movie(renderer, movie, units, show)
         cpu, wall, mine = time.process_time() - c0, time.perf_counter() - w0, time.thread_time() - t0
         split = renderer.thread_split(2 if ahead is None else ahead)
     rest = cpu - mine
@@ -614,20 +616,7 @@ def main() -> None:
         movie = Movie(prep, Path(tmp), "h264", 18, caption=False)
         t0 = time.perf_counter()
         units = plan_units([Chunk(seg, seg.start, seg.stop) for seg in segs])
-        depth = renderer.write_depth()
-        encoder = MovieEncoder(show.exposure_ev, depth) if depth > 0 else None
-        closing = 0.0
-        try:
-            for unit in units:  # each unit its movie segment, joined at the end, as render_show does
-                render_unit(renderer, movie, unit, "", None, encoder)
-            t1 = time.perf_counter()
-            if encoder is not None:
-                encoder.finish()  # the last unit's movie frames, behind the files
-            closing += time.perf_counter() - t1
-        finally:
-            if encoder is not None:
-                encoder.abort()
-        movie.join(units, [""] * len(units))
+        render_units_with_movie(renderer, movie, units, show)
         t_files = time.perf_counter() - t0
     print(f"with files ({args.motion_samples} motion sample(s) per moving frame): "
           f"the excerpt's {dmx.frame_count} frames ({stills + moving} images) in {t_files:.1f} s, "

@@ -49,6 +49,7 @@ import os
 import resource
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
@@ -522,12 +523,13 @@ class Renderer:
 
         depth = self.write_depth()
         behind_pool = self.exr_threads_behind()
-        own = encoder is None and movie is not None and depth > 0
-        if own:
-            encoder = MovieEncoder(self.show.exposure_ev, depth)
-        frames_to = encoder.feed(movie) if encoder is not None and movie is not None else movie
-        writer = WriteAhead(write, depth)
-        with split_threads(*self.thread_split(depth)):
+        # without the caller's encoder, one of this call's own; it leaves the block after the
+        # writer (which alone feeds it) has stopped: finished on success, else aborted
+        with split_threads(*self.thread_split(depth)), \
+                movie_encoding(self.show.exposure_ev, depth, encoder is None and movie is not None) as own:
+            encoder = own if encoder is None else encoder
+            frames_to = encoder.feed(movie) if encoder is not None and movie is not None else movie
+            writer = WriteAhead(write, depth)
             try:
                 # half once, here beside the kernel, for the EXR and the display alike: written by the
                 # cache's composite itself when a frame is one look (no float32 image in between)
@@ -541,12 +543,8 @@ class Renderer:
                 for done in writer.finish():
                     if on_image is not None:
                         on_image(done[0], done[1])
-                if own:  # the files' writer has stopped, so nothing more reaches the encoder
-                    encoder.finish()
             finally:
                 writer.abort()  # Ctrl-C or a kernel error: the writer stops before we go on
-                if own:  # then the movie's encoder, which only the writer fed
-                    encoder.abort()
                 self.writer_wait_s += writer.waited_s
         self.light_frames += cache.light_frames
         return written
@@ -788,7 +786,8 @@ class MovieEncoder:
     encoding error is raised, as the render's one line, at the writer's next frame, at
     :meth:`close` or at :meth:`finish`; :meth:`abort` (Ctrl-C, an error elsewhere) stops
     after the frame it is on and aborts the segments it had not closed (the next
-    ``--resume`` encodes them from the unit's files)."""
+    ``--resume`` encodes them from the unit's files). :func:`movie_encoding` makes one
+    for a block, finished or aborted as the block ends."""
 
     def __init__(self, exposure_ev: float, depth: int):
         """``depth``: the files' writer's (at least 1); the encoder's queue holds at least
@@ -845,6 +844,26 @@ class MovieEncoder:
         for seg in self._open:
             seg.abort()
         self._open = []
+
+
+@contextmanager
+def movie_encoding(exposure_ev: float, depth: int, wanted: bool = True):
+    """A :class:`MovieEncoder` for the block (``depth``: the files' writer's), or None when
+    it is not ``wanted`` (no movie) or the frames are written serially (``depth`` 0: the
+    movie is encoded in the writing thread). The block's end finishes it (every queued frame
+    and close done; an encoding error leaves as the render's one line); any exception,
+    Ctrl-C included, aborts it instead (the segments it had not closed are removed, the
+    next ``--resume`` encodes them from the units' files). Whoever feeds it (the files'
+    writer) must have stopped inside the block."""
+    if not wanted or depth <= 0:
+        yield None
+        return
+    encoder = MovieEncoder(exposure_ev, depth)
+    try:
+        yield encoder
+        encoder.finish()
+    finally:
+        encoder.abort()  # a no-op once finish() has returned
 
 
 class SegmentFeed:
@@ -1305,25 +1324,20 @@ def render_here(renderer: Renderer, movie: Movie | None, units: list[list[Chunk]
     status = [renderer.status(units[k], f) if opts.resume else "render" for k, f in zip(mine, prints)]
     bar = progress(sum(unit_frames(units[k]) for k, st in zip(mine, status) if st == "complete"))
     results = []
-    # one movie encoder for the run: a unit's last movie frames are encoded beside the next unit's kernel
-    depth = renderer.write_depth()
-    encoder = MovieEncoder(renderer.show.exposure_ev, depth) if movie is not None and depth > 0 else None
     try:
-        for k, f, st in zip(mine, prints, status):
-            unit = units[k]
-            if st == "complete":
-                if movie is not None:
-                    movie.ensure_segment(unit, f)
-                results.append(UnitResult(k, f, st))
-                continue
-            written, light_frames = render_unit(renderer, movie, unit, f, None if bar is None else bar.image,
-                                                encoder)
-            results.append(UnitResult(k, f, st, written, light_frames, renderer.cache_bytes))
-        if encoder is not None:
-            encoder.finish()
+        # one movie encoder for the run: a unit's last movie frames are encoded beside the next unit's kernel
+        with movie_encoding(renderer.show.exposure_ev, renderer.write_depth(), movie is not None) as encoder:
+            for k, f, st in zip(mine, prints, status):
+                unit = units[k]
+                if st == "complete":
+                    if movie is not None:
+                        movie.ensure_segment(unit, f)
+                    results.append(UnitResult(k, f, st))
+                    continue
+                written, light_frames = render_unit(renderer, movie, unit, f, None if bar is None else bar.image,
+                                                    encoder)
+                results.append(UnitResult(k, f, st, written, light_frames, renderer.cache_bytes))
     finally:
-        if encoder is not None:
-            encoder.abort()
         if bar is not None:
             bar.close()
     return results

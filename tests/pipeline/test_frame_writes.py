@@ -552,3 +552,73 @@ def test_ctrl_c_between_units_stops_the_encoder_and_leaves_no_partial_segment(tm
     monkeypatch.setattr(show_render.Renderer, "render", real_render)
     resumed = files(render(show, out, write_ahead=2, resume=True).out)
     assert _movie_files(resumed) == _movie_files(serial)
+
+
+def _movie_unit(tmp_path, index: int, **project):
+    """The prepared CUES show (``make_project``'s ``project`` options), its movie into
+    ``tmp_path / "out"`` and its unit ``index``."""
+    from showrender.pipeline import show_render
+
+    prep = show_render.prepare(read_show(make_project(tmp_path / "p", CUES, **project)), RenderOptions())
+    chunks, _, _ = show_render.plan_chunks(prep, RenderOptions())
+    movie = show_render.Movie(prep, tmp_path / "out", "h264", 18, caption=False)
+    return prep, movie, show_render.plan_units(chunks)[index]
+
+
+def _one_segment(tmp_path):
+    """A real movie segment of the CUES show's first unit (with its chunk), not yet fed."""
+    prep, movie, unit = _movie_unit(tmp_path, 0)
+    return movie.segment(unit, "f"), unit[0], movie.segment_path(unit, "f"), (prep.venue.height, prep.venue.width)
+
+
+@pytest.mark.parametrize("error", [RuntimeError("a kernel error"), KeyboardInterrupt()])
+def test_movie_encoding_aborts_its_encoder_on_any_exception_in_the_block(tmp_path, error):
+    """Any exception in the block (an error, Ctrl-C) stops the encoder's thread and removes
+    the segments it had not closed: no temp file, no segment; the block's own exception
+    is the one raised. A block that ends normally has its segments closed into place."""
+    from showrender.pipeline.show_render import movie_encoding
+
+    seg, chunk, path, (h, w) = _one_segment(tmp_path)
+    frame = np.full((h, w, 3), 90, np.uint8)
+    with pytest.raises(type(error)):
+        with movie_encoding(0.0, 2) as encoder:
+            feed = encoder.feed(seg)
+            for _ in range(3):
+                feed.add(chunk, chunk.start, frame)
+            raise error
+    assert not [t for t in threading.enumerate() if t.name == "showrender-movie" and t.is_alive()]
+    assert not list((tmp_path / "out").rglob(".*tmp*")) and not path.exists()
+
+    seg, chunk, path, _ = _one_segment(tmp_path / "again")
+    with movie_encoding(0.0, 2) as encoder:
+        encoder.feed(seg).add(chunk, chunk.start, frame)
+        encoder.close(seg)
+    assert path.is_file() and not list(path.parent.glob(".*tmp*"))
+    with movie_encoding(0.0, 0) as serial, movie_encoding(0.0, 2, wanted=False) as unwanted:
+        assert serial is None and unwanted is None   # the writing thread encodes; or no movie
+
+
+def test_ctrl_c_in_a_unit_with_its_own_encoder_leaves_no_temp_and_no_segment(tmp_path):
+    """A unit rendered without the caller's encoder (a Dask worker's ``render_unit``) has one
+    of its own: Ctrl-C mid-unit stops the writer and that encoder, and leaves no temp file
+    and no segment; run again, the unit's segment is closed into place."""
+    from showrender.pipeline import show_render
+
+    # unit 1: the fade and the hold after it
+    prep, movie, unit = _movie_unit(tmp_path, 1, fog=FOG, extra="render: {fog_steps: 2, chunk_frames: 30}\n")
+    out = movie.out
+    renderer = show_render.Renderer(prep, out, RenderOptions(out=out, write_ahead=2))
+    fingerprint = renderer.fingerprints([unit])[0]
+    images = iter(range(1, 100))
+
+    def interrupt(chunk, frame):
+        if next(images) == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        show_render.render_unit(renderer, movie, unit, fingerprint, interrupt)
+    assert not [t for t in threading.enumerate() if t.name in ("showrender-movie", "showrender-writer")
+                and t.is_alive()]
+    assert not list(out.rglob(".*tmp*")) and not movie.segment_path(unit, fingerprint).exists()
+    show_render.render_unit(renderer, movie, unit, fingerprint, None)
+    assert movie.segment_path(unit, fingerprint).is_file() and not list(out.rglob(".*tmp*"))
