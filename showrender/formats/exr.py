@@ -30,6 +30,10 @@ MAX_CHANNELS = 1024  # a multi-layer EXR of many AOVs has tens; the header's cou
 COMPRESSIONS = ("zip", "zips", "piz", "dwaa", "dwab", "none")
 _COMPRESSION_NAMES = {"none": "NO"}
 ZIP_LEVELS = range(1, 10)  # deflate's levels; every one is standard ZIP that any EXR reader inflates
+# The compressions whose bytes the ZIP level changes: ZIP's blocks, and DWA's DC and RLE parts,
+# which OpenEXR deflates at the same library default (measured: a DWAA file at level 1 differs
+# from one at 4). PIZ (wavelet + Huffman) and none deflate nothing.
+DEFLATING = ("zip", "zips", "dwaa", "dwab")
 
 
 def open_image(path: Path, kind: str = "image"):
@@ -132,9 +136,10 @@ def write_exr(
         header: extra string/number attributes (look name, settings...).
         half: store float16 (else float32).
         compression: one of COMPRESSIONS.
-        zip_level: deflate level of ``zip``/``zips`` (one of ZIP_LEVELS; None: OpenEXR's
-            default, 4). Only the writer's effort changes: the file is the same standard
-            ZIP, decoded to the same pixels by every reader.
+        zip_level: deflate level of ``zip``/``zips`` and of the deflated parts of
+            ``dwaa``/``dwab`` (one of ZIP_LEVELS; None: OpenEXR's default, 4; ``piz`` and
+            ``none`` deflate nothing). Only the writer's effort changes: the file is the
+            same standard format, decoded to the same pixels by every reader.
     """
     import OpenEXR
 
@@ -169,7 +174,7 @@ def write_exr(
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         _use_threads()
-        with _zip_level(zip_level), OpenEXR.File(hdr, chans) as f:
+        with _zip_level(zip_level if compression in DEFLATING else None), OpenEXR.File(hdr, chans) as f:
             f.write(str(tmp))
         os.replace(tmp, path)
     except (OSError, RuntimeError) as err:
@@ -207,12 +212,18 @@ def zip_level_settable() -> bool:
 
 @contextmanager
 def _zip_level(level: int | None):
-    """OpenEXR's ZIP level for the file written in the block. The level is the library's
-    process-wide default, which a file's header reads as it is made, so it is set under a
-    lock (two levelled writes never mix) and put back after the file. A write without a
-    level takes no lock: one made in another thread during a levelled write would get that
-    level (still standard ZIP, the same pixels). A render writes its EXRs on one thread, so
-    it does not happen there. Without the C call: the library's default, the same format."""
+    """OpenEXR's ZIP level for the file written in the block (None: the library's default;
+    :func:`write_exr` passes None for a compression that deflates nothing). The level is the
+    library's process-wide default, read somewhere inside the binding's one write call, so
+    it is set under a lock held for that whole call and
+    put back after it: without the lock, a second levelled write in another thread could set
+    another level, or put the default back, before the first had read its own. A write
+    without a level takes no lock: one made in another thread during a levelled write would
+    get that level (still standard ZIP, the same pixels), which is cheaper than making every
+    EXR write in the process wait on every other. showrender's levelled writes are a render's
+    frames, written on one thread per process, and it makes no unlevelled write beside them,
+    so the lock is never waited on there. Without the C call: the library's default, the
+    same format."""
     fn = _zip_level_function() if level is not None else None
     if fn is None:
         yield
