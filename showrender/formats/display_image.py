@@ -55,10 +55,13 @@ def write_png(path: str | Path, rgb8: np.ndarray, color_space: str | None = "sRG
         reason = out.geterror().strip() or oiio.geterror().strip() or f"cannot create {tmp}"
         raise FormatError(path, None, f"cannot write PNG: {reason.splitlines()[0]}")
     ok = out.write_image(rgb8)
-    out.close()
+    # a short write (a full disk) is only in the error text: write_image still says it went well
+    error = out.geterror().strip()
+    ok = out.close() and ok and not error
     if not ok:
         tmp.unlink(missing_ok=True)
-        raise FormatError(path, None, f"cannot write PNG: {out.geterror().strip() or 'disk full?'}")
+        reason = error or out.geterror().strip() or "disk full?"
+        raise FormatError(path, None, f"cannot write PNG: {reason.splitlines()[0]}")
     try:
         os.replace(tmp, path)
     except OSError as err:

@@ -6,6 +6,7 @@ import hashlib
 import json
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -653,3 +654,40 @@ def test_ctrl_c_in_a_unit_with_its_own_encoder_leaves_no_temp_and_no_segment(tmp
     assert not list(out.rglob(".*tmp*")) and not movie.segment_path(unit, fingerprint).exists()
     show_render.render_unit(renderer, movie, unit, fingerprint, None)
     assert movie.segment_path(unit, fingerprint).is_file() and not list(out.rglob(".*tmp*"))
+
+
+@contextmanager
+def _files_at_most(nbytes: int):
+    """Every file this process writes stops at ``nbytes`` (RLIMIT_FSIZE, SIGXFSZ ignored): a
+    write past it fails as on a full disk (EFBIG instead of ENOSPC), the same short write."""
+    import resource
+    import signal
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    before = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, before)
+
+
+def test_a_full_disk_mid_render_is_one_line_and_leaves_no_truncated_file(tmp_path):
+    """A disk that fills under the first hold's PNG preview (larger than what is left, the
+    text files before it smaller): one line naming the file, and no PNG, EXR or movie in
+    the folder that does not read back whole. OpenImageIO reports the PNG's short write
+    in its error text while write_image still says it went well; the truncated PNG was
+    renamed into place."""
+    from showrender.formats.display_image import read_image
+
+    show = make_project(tmp_path / "p", CUES, fog=FOG, width=480, height=288, extra="render: {fog_steps: 2}\n")
+    out = tmp_path / "out"
+    with _files_at_most(8_000), pytest.raises(ShowrenderError) as err:   # the PNG: about 18 kB
+        render(show, out)
+    line = str(err.value)
+    assert "\n" not in line and "cue_1_f000000.png: cannot write PNG" in line and "rerun with --resume" in line, line
+    assert (out / "cues.json").is_file()                  # the small files before it were written
+    for image in [*out.rglob("*.png"), *out.rglob("*.exr")]:
+        read_image(image) if image.suffix == ".png" else read_exr(image)
+    assert not list(out.rglob(".*tmp*"))
