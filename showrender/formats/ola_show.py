@@ -12,6 +12,10 @@ ids are OLA's, kept as showrender universe numbers unchanged.
 
 Time: frame k is at the sum of the delays before it, in whole
 milliseconds; the first frame is at 0.
+
+A last line without its newline was cut (a recorder killed mid-write): it
+is left out with a warning naming the file and the line, never read as a
+frame of fewer slots. A short frame line before it is a legal short frame.
 """
 
 from __future__ import annotations
@@ -70,10 +74,21 @@ def parse_ola_show(text: str, path: str | Path | None = None) -> Timeline:
     if first != HEADER:
         raise NotMine()
     tl = Timeline(meta={"format": "ola-show"})
+    # ola_recorder ends every line it writes with a newline, so a last line without one was cut
+    # (the recorder killed mid-write, a copy that stopped): its last value or its universe may
+    # be a prefix of what was meant ("25" of "255"), so it is no frame. One ending in CR is a
+    # CRLF line cut between CR and LF: whole. The header alone is never "cut".
+    cut_at = len(lines) if len(lines) > 1 and lines[-1] and not lines[-1].endswith("\r") else None
     t_ms = 0
     expect_frame = True
     lineno = 1
     for lineno, line in enumerate(lines[1:], start=2):
+        if lineno == cut_at:
+            where = f"{path}: line {lineno}" if path is not None else f"line {lineno}"
+            tl.warnings.append(
+                f"{where}: the file ends in the middle of this line (a recording cut while it was written?); "
+                f"its {'frame' if expect_frame else 'delay'} {_show(line)} is left out")
+            break
         if line.endswith("\r"):
             line = line[:-1]
         if not line:

@@ -305,3 +305,21 @@ def test_plot_past_ten_channels_never_repeats_a_colour_in_one_axes(tmp_path, rec
         pairs = {(x["axes"], x["color"]) for x in layout}
         assert len(pairs) == n  # each channel distinguishable: its own colour or its own strip
         assert (tmp_path / f"p{n}.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_import_of_a_cut_ola_recording_warns_once_and_drops_the_cut_frame(tmp_path):
+    """OLA's single_uni cut in the middle of its last frame, as a killed recorder leaves it."""
+    src = DATA / "ola" / "examples" / "testdata" / "single_uni"
+    if not src.is_file():
+        pytest.skip(f"OLA sample not found at {src}")
+    whole = src.read_bytes()
+    cut = tmp_path / "cut.show"
+    cut.write_bytes(whole[:len(whole) - 400])
+    out = tmp_path / "cut.showrec"
+    result = CliRunner().invoke(cli, ["timeline", "import", str(cut), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    warned = [line for line in result.output.splitlines() if line.startswith("warning:")]
+    assert warned == [f"warning: {cut}: line 48: the file ends in the middle of this line (a recording cut "
+                      f"while it was written?); its frame '1 208,0,228,0,0,238,0,0,0,0,0,0,0,0,0,0,...' is left out"]
+    frames = read_showrec(out).frames
+    assert len(frames) == 23 and all(len(f.slots) == 512 for f in frames)

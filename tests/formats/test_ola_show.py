@@ -149,3 +149,45 @@ def test_export_leaves_out_non_level_start_codes():
 def test_latin1_digits_read_as_atoi_does():
     tl = parse_ola_show("OLA Show\n1 \u00b2,5\n")  # atoi stops at the first non-ASCII-digit
     assert list(tl.frames[0].slots) == [0, 5]
+
+
+@pytest.mark.parametrize("name,cut", [("single_uni", 300), ("single_uni", 1), ("multiple_unis", 40),
+                                      ("dos_line_endings", 700)])
+def test_a_cut_last_line_is_left_out_with_one_warning(tmp_path, name, cut):
+    """A recorder killed mid-write leaves the last line cut: it was read as a frame of fewer
+    slots (and its last value could be "25" of "255"). It is left out, with one warning naming
+    the file and the line; every whole line before it reads as before."""
+    whole = sample(name).read_bytes()
+    last = whole.rstrip(b"\r\n").rfind(b"\n") + 1     # start of the last line (a frame)
+    cut_copy = tmp_path / name
+    cut_copy.write_bytes(whole[:last + cut])
+    full, tl = read_ola_show(sample(name)), read_ola_show(cut_copy)
+    assert tl.frames == full.frames[:-1]
+    n_lines = whole.count(b"\n") + 1 - whole.endswith(b"\n")
+    assert tl.warnings == [f"{cut_copy}: line {n_lines}: the file ends in the middle of this line (a recording "
+                           f"cut while it was written?); its frame {tl_repr(whole[last:last + cut])} is left out"]
+
+
+def tl_repr(b: bytes) -> str:
+    s = b.decode("latin-1")
+    return repr(s if len(s) <= 40 else s[:40] + "...")
+
+
+def test_a_cut_delay_line_is_left_out_and_a_whole_crlf_line_is_kept(tmp_path):
+    tl = parse_ola_show("OLA Show\n1 1,2\n10", "x.show")
+    assert [f.slots for f in tl.frames] == [b"\x01\x02"] and "ola.trailing_delay_ms" not in tl.meta
+    assert tl.warnings == ["x.show: line 3: the file ends in the middle of this line (a recording cut while it "
+                           "was written?); its delay '10' is left out"]
+    # cut between CR and LF: the line itself is whole
+    assert parse_ola_show("OLA Show\r\n1 1,2\r\n10\r\n1 3\r").frames[-1].slots == b"\x03"
+
+
+def test_a_short_line_in_the_middle_stays_a_short_frame(tmp_path):
+    """Short frames are legal (OLA's partial_frames): only the last line, without its newline, is cut."""
+    whole = sample("single_uni").read_text()
+    lines = whole.split("\n")
+    lines[3] = lines[3][:50].rstrip(",")               # the second frame, cut short
+    short = lines[3].split(" ")[1].split(",")
+    tl = parse_ola_show("\n".join(lines))
+    assert [len(f.slots) for f in tl.frames] == [512, len(short)] + [512] * 22 and tl.warnings == []
+    assert list(tl.frames[1].slots) == [int(v) for v in short]
