@@ -182,6 +182,9 @@ def write_exr(
         remove_quietly(tmp)
         reason = getattr(err, "strerror", None) or str(err).strip().splitlines()[0]
         raise FormatError(path, None, f"cannot write EXR: {reason}") from None
+    except BaseException:  # Ctrl-C mid-write (it lands once the binding's write returns): no temp stays
+        remove_quietly(tmp)
+        raise
     return path
 
 

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 
 from showrender.errors import FormatError
-from showrender.formats.exr import ZIP_LEVELS, read_exr, read_exr_header, write_exr, zip_level_settable
+from showrender.formats.exr import COMPRESSIONS, ZIP_LEVELS, read_exr, read_exr_header, write_exr, zip_level_settable
 
 
 def _image(h: int = 128, w: int = 256, channels: int = 3) -> np.ndarray:
@@ -54,6 +56,37 @@ def test_zips_takes_the_level_too_and_other_compressions_ignore_it(tmp_path):
     assert piz[0] == piz[1]
 
 
+def test_the_zip_level_and_its_lock_only_for_the_compressions_that_deflate(tmp_path):
+    """The ZIP level changes ZIP's and DWA's bytes (DWA deflates its DC and RLE parts), not
+    PIZ's or none's; a levelled write of those two neither waits on the level's lock (held
+    here by another levelled write) nor sets the process-wide level, while a ZIP one waits."""
+    import showrender.formats.exr as exr
+
+    if not exr.zip_level_settable():
+        pytest.skip("this OpenEXR build does not export the ZIP level call")
+    y, x = np.mgrid[0:48, 0:80]
+    img = np.stack([np.exp(np.sin(x / 7.0) * 3), np.exp(np.cos(y / 5.0) * 2), 0.1 + 0 * x], -1).astype(np.float32)
+
+    def level_changes_bytes(comp):
+        a = write_exr(tmp_path / f"{comp}-1.exr", img, compression=comp, zip_level=1).read_bytes()
+        return a != write_exr(tmp_path / f"{comp}-4.exr", img, compression=comp).read_bytes()
+
+    assert {c for c in COMPRESSIONS if level_changes_bytes(c)} == set(exr.DEFLATING) == {"zip", "zips", "dwaa", "dwab"}
+
+    def write_while_locked(comp):
+        done = threading.Event()
+        thread = threading.Thread(target=lambda: (write_exr(tmp_path / f"{comp}-w.exr", img, compression=comp,
+                                                            zip_level=9), done.set()))
+        with exr._ZIP_LEVEL_LOCK:
+            thread.start()
+            finished = done.wait(2)
+        thread.join(10)
+        return finished
+
+    assert write_while_locked("piz") and write_while_locked("none")
+    assert not write_while_locked("zip")
+
+
 def test_a_zip_level_outside_deflates_is_one_line(tmp_path):
     for bad in (0, 10, -1):
         with pytest.raises(FormatError, match=rf"zip_level: expected 1 to 9, found {bad}"):
@@ -81,3 +114,32 @@ def test_interleaved_pixels_give_the_same_file_as_channel_planes(tmp_path):
     z = write_exr(tmp_path / "z.exr", _image()[:, :, :1], channels="Z", half=False)
     back, names = read_exr(z)
     assert names == ["Z"] and np.array_equal(back[:, :, 0], _image()[:, :, 0])
+
+
+def test_ctrl_c_mid_write_leaves_no_temp_file(tmp_path, monkeypatch):
+    """A KeyboardInterrupt lands once the binding's write has returned, before the rename:
+    the temp file goes and an older file at the path stays as it was."""
+    import OpenEXR
+
+    old = write_exr(tmp_path / "a.exr", _image(4, 4)).read_bytes()
+    real = OpenEXR.File
+
+    class Interrupted:
+        def __init__(self, *args):
+            self.file = real(*args)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return self.file.__exit__(*exc)
+
+        def write(self, name):
+            self.file.write(name)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(OpenEXR, "File", Interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_exr(tmp_path / "a.exr", _image(8, 8))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.exr"]
+    assert (tmp_path / "a.exr").read_bytes() == old

@@ -369,37 +369,6 @@ def test_frames_are_zip_at_the_render_level_standard_and_bit_exact(tmp_path):
     assert np.array_equal(read_exr(default)[0], pixels)
 
 
-def test_the_zip_level_and_its_lock_only_for_the_compressions_that_deflate(tmp_path):
-    """The ZIP level changes ZIP's and DWA's bytes (DWA deflates its DC and RLE parts), not
-    PIZ's or none's; a levelled write of those two neither waits on the level's lock (held
-    here by another levelled write) nor sets the process-wide level, while a ZIP one waits."""
-    import showrender.formats.exr as exr
-
-    if not exr.zip_level_settable():
-        pytest.skip("this OpenEXR build does not export the ZIP level call")
-    y, x = np.mgrid[0:48, 0:80]
-    img = np.stack([np.exp(np.sin(x / 7.0) * 3), np.exp(np.cos(y / 5.0) * 2), 0.1 + 0 * x], -1).astype(np.float32)
-
-    def level_changes_bytes(comp):
-        a = write_exr(tmp_path / f"{comp}-1.exr", img, compression=comp, zip_level=1).read_bytes()
-        return a != write_exr(tmp_path / f"{comp}-4.exr", img, compression=comp).read_bytes()
-
-    assert {c for c in COMPRESSIONS if level_changes_bytes(c)} == set(exr.DEFLATING) == {"zip", "zips", "dwaa", "dwab"}
-
-    def write_while_locked(comp):
-        done = threading.Event()
-        thread = threading.Thread(target=lambda: (write_exr(tmp_path / f"{comp}-w.exr", img, compression=comp,
-                                                            zip_level=9), done.set()))
-        with exr._ZIP_LEVEL_LOCK:
-            thread.start()
-            finished = done.wait(2)
-        thread.join(10)
-        return finished
-
-    assert write_while_locked("piz") and write_while_locked("none")
-    assert not write_while_locked("zip")
-
-
 def test_the_movie_is_the_same_bytes_on_any_number_of_cores(tmp_path):
     """x264 runs on one thread, so a segment encoded by a worker with other cores (here: this
     process on one core, then on two) is byte for byte the same; with x264's own thread
