@@ -29,7 +29,7 @@ import numpy as np
 
 from showrender.errors import FormatError
 from showrender.formats import limits
-from showrender.formats.atomic import temp_path
+from showrender.formats.atomic import remove_quietly, temp_path
 from showrender.formats.registry import Format, registry
 
 CODECS = {
@@ -84,12 +84,12 @@ class VideoWriter:
             raise FormatError(path, "codec", f"expected one of {', '.join(CODECS)}, found {codec!r}")
         encoder, self.pix_fmt, _ = CODECS[codec]
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.tmp = temp_path(self.path, keep_suffix=True)
         # 4:2:0 and 4:2:2 need even sizes: pad the last row/column by repeating it
         self.width, self.height = width + width % 2, height + height % 2
         self.count = 0
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             self.container = av.open(str(self.tmp), "w")
             rate = fps_fraction(fps)
             self.stream = self.container.add_stream(encoder, rate=rate)
@@ -103,7 +103,7 @@ class VideoWriter:
             for k, v in (metadata or {}).items():
                 self.container.metadata[k] = v
         except (OSError, av.FFmpegError) as err:
-            self.tmp.unlink(missing_ok=True)
+            remove_quietly(self.tmp)  # the folder may not be one (ENOTDIR)
             raise FormatError(self.path, None, f"cannot open video for writing: {err}") from None
 
     def write(self, rgb8: np.ndarray, repeat: int = 1) -> None:
@@ -128,8 +128,13 @@ class VideoWriter:
         except (OSError, av.FFmpegError) as err:
             self.abort()
             raise FormatError(self.path, None, f"cannot write video: {err}") from None
+        except BaseException:  # Ctrl-C: a movie cut off mid-frame is no use; its temp goes
+            self.abort()
+            raise
 
     def close(self) -> Path:
+        """Flush the encoder and rename the file into place; on any failure (Ctrl-C
+        included) the temp file is removed."""
         import av
 
         try:
@@ -140,6 +145,9 @@ class VideoWriter:
         except (OSError, av.FFmpegError) as err:
             self.abort()
             raise FormatError(self.path, None, f"cannot write video: {err}") from None
+        except BaseException:
+            self.abort()
+            raise
         return self.path
 
     def abort(self) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from showrender.errors import FormatError
 from showrender.formats.video import MediaGobo, VideoWriter, fps_fraction, probe_video
 
 
@@ -69,3 +70,45 @@ def test_narrow_hevc_does_not_corrupt_the_heap(tmp_path):
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
                          env={**__import__("os").environ, "LIBC_FATAL_STDERR_": "1"})
     assert run.returncode == 0, run.stderr.strip().splitlines()[:3]
+
+
+def test_a_folder_that_cannot_be_made_is_one_line(tmp_path):
+    (tmp_path / "segments").write_text("a file where the segments' folder goes")
+    with pytest.raises(FormatError, match=r"segments/u1\.mp4: cannot open video for writing: .*File exists"):
+        VideoWriter(tmp_path / "segments" / "u1.mp4", 32, 16, 25)
+
+
+class _Interrupting:
+    """``target`` with its method ``name`` raising KeyboardInterrupt once, after it has run
+    (Ctrl-C as the call returns)."""
+
+    def __init__(self, target, name):
+        self._target, self._name, self._raised = target, name, False
+
+    def __getattr__(self, attr):
+        value = getattr(self._target, attr)
+        if attr != self._name or self._raised:
+            return value
+
+        def interrupted(*args, **kw):
+            value(*args, **kw)
+            self._raised = True
+            raise KeyboardInterrupt
+
+        return interrupted
+
+
+@pytest.mark.parametrize("where", ["write", "close"])
+def test_ctrl_c_while_encoding_or_closing_leaves_no_temp_file(tmp_path, where):
+    w = VideoWriter(tmp_path / "m.mp4", 32, 16, 25)
+    w.write(np.full((16, 32, 3), 40, np.uint8), repeat=60)   # past x264's look-ahead: packets in the file
+    assert w.tmp.is_file()
+    if where == "write":
+        w.stream = _Interrupting(w.stream, "encode")
+        call = lambda: w.write(np.full((16, 32, 3), 80, np.uint8), repeat=3)  # noqa: E731
+    else:
+        w.container = _Interrupting(w.container, "close")
+        call = w.close
+    with pytest.raises(KeyboardInterrupt):
+        call()
+    assert list(tmp_path.iterdir()) == []
