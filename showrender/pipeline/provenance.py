@@ -5,8 +5,9 @@ depend on, and nothing else:
 
 - the showrender version;
 - the venue: the bytes of ``venue.json`` and, for every file it names (the
-  position pass, each light's pass, each gobo), its size and modification
-  time (cheap: no pass is read again; a re-baked or copied pass changes it);
+  position pass, each light's pass, each gobo, each light's distance map),
+  its size and modification time (cheap: no pass is read again; a re-baked
+  or copied pass or map changes it);
 - the patch and, per patched fixture, the content of its profile (the
   parsed profile, so a built-in and a file are alike);
 - the settings that change pixels or headers: resolution and scale, fps,
@@ -74,8 +75,10 @@ def venue_stamp(spec) -> str:
         h.update(venue_file.read_bytes())
     except OSError:
         h.update(repr(spec).encode())
+    # the distance maps last, and only those there: a venue without any keeps its stamp
     files = [spec.position_pass] + [light.pass_path for light in spec.lights] + \
-            [spec.gobos[name] for name in sorted(spec.gobos)]
+            [spec.gobos[name] for name in sorted(spec.gobos)] + \
+            [light.shadow_path for light in spec.lights if light.shadow_path is not None]
     h.update(json.dumps([file_stamp(p, Path(spec.path)) for p in files]).encode())
     return h.hexdigest()
 

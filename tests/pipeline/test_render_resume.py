@@ -108,6 +108,37 @@ def test_venue_version_and_options_are_in_the_fingerprint(tmp_path, monkeypatch)
         render(show, out, fog_steps=3)
 
 
+def test_a_re_baked_distance_map_renders_again_on_resume(tmp_path):
+    """A light's distance map (``lights[].shadow``) shadows the fog in its beam: a map baked
+    again in place (the same venue.json) changes the units' fingerprints as a re-baked pass
+    does, so --resume renders them again instead of keeping frames with the old shafts."""
+    import json
+
+    import numpy as np
+
+    from showrender.formats.exr import write_exr
+    from synthetic import box_distance_map
+
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    venue = tmp_path / "p/venues/floor"
+    doc = json.loads((venue / "venue.json").read_text())
+    light = next(entry for entry in doc["lights"] if entry["id"] == "L1")
+    light["shadow"] = "lights/L1_shadow.exr"
+    (venue / "venue.json").write_text(json.dumps(doc))
+
+    def bake(z):  # a box under L1 at height z, metres
+        depth = box_distance_map(np.array(light["position"]), [-0.4, -0.3, z - 0.1], [0.4, 0.3, z + 0.1], rows=64)
+        write_exr(venue / "lights/L1_shadow.exr", depth[..., None], channels="Z", half=True)
+
+    bake(3.5)
+    out = tmp_path / "out"
+    render(show, out)
+    assert render(show, out, resume=True).skipped_chunks == 4
+    bake(2.0)
+    s = render(show, out, resume=True)
+    assert s.skipped_chunks == 0 and s.rendered == {"changed": 4}
+
+
 def test_resume_does_not_trust_files_it_did_not_make(tmp_path):
     show = make_project(tmp_path / "p", CUES, fog=FOG)
     out = tmp_path / "out"
