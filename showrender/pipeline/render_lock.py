@@ -123,8 +123,14 @@ class RenderLock:
             self._refuse(self.path)
         except OSError as err:
             raise ShowrenderError(f"{self.path}: cannot write: {err.strerror or err}") from None
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps(doc) + "\n")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(json.dumps(doc) + "\n")
+        except OSError as err:
+            # a full disk takes the empty file but not its bytes: an empty lock, which names no
+            # host or pid, would read as another render's for STALE_AFTER_S
+            self.path.unlink(missing_ok=True)
+            raise ShowrenderError(f"{self.path}: cannot write: {err.strerror or err}") from None
         # one that started between our check and our create: both see each other and yield
         for other in self._others():
             if other.exists() and not is_stale(other):

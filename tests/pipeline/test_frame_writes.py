@@ -660,3 +660,17 @@ def test_a_full_disk_mid_render_is_one_line_and_leaves_no_truncated_file(tmp_pat
     for image in [*out.rglob("*.png"), *out.rglob("*.exr")]:
         read_image(image) if image.suffix == ".png" else read_exr(image)
     assert not list(out.rglob(".*tmp*"))
+
+
+def test_a_full_disk_at_the_lock_is_one_line_and_leaves_no_lock(tmp_path):
+    """The folder's lock is a render's first write: a disk with no room for its few bytes
+    is one line, and no empty lock stays behind (one from no host and no pid reads as
+    another render's for STALE_AFTER_S, refusing the next render for ten minutes)."""
+    show = make_project(tmp_path / "p", CUES, extra="render: {fog_steps: 0}\n")
+    out = tmp_path / "out"
+    with _files_at_most(10), pytest.raises(ShowrenderError) as err:
+        render(show, out, video=False)
+    line = str(err.value)
+    assert "\n" not in line and "render.lock: cannot write" in line and "File too large" in line, line
+    assert not (out / "render.lock").exists()
+    assert render(show, out, video=False).images_written == 22    # room again: the render runs
