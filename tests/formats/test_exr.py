@@ -7,6 +7,7 @@ import threading
 import numpy as np
 import pytest
 
+from full_disk import files_at_most
 from showrender.errors import FormatError
 from showrender.formats.exr import COMPRESSIONS, ZIP_LEVELS, read_exr, read_exr_header, write_exr, zip_level_settable
 
@@ -143,3 +144,16 @@ def test_ctrl_c_mid_write_leaves_no_temp_file(tmp_path, monkeypatch):
         write_exr(tmp_path / "a.exr", _image(8, 8))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.exr"]
     assert (tmp_path / "a.exr").read_bytes() == old
+
+
+@pytest.mark.parametrize("short", [1, 40, 300])
+def test_a_file_cut_short_by_a_full_disk_is_an_error_not_a_frame(tmp_path, short):
+    """OpenEXR does not report the loss of a file's last bytes (its chunk table, written
+    last, and the tail): on a disk that fills there, its write returned as if the file were
+    whole and the cut file was renamed into place with its header (a render's fingerprint
+    and all), which --resume then trusted. A small file is all tail."""
+    img = np.full((32, 48, 3), 0.5, np.float32)
+    whole = write_exr(tmp_path / "whole.exr", img).stat().st_size
+    with files_at_most(whole - short), pytest.raises(FormatError, match=r"cut.exr: cannot write EXR: .*cut short"):
+        write_exr(tmp_path / "cut.exr", img)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["whole.exr"]

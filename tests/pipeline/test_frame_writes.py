@@ -6,13 +6,13 @@ import hashlib
 import json
 import threading
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from full_disk import files_at_most
 from showfiles import make_project
 from showrender.cli.main import cli
 from showrender.errors import ShowrenderError
@@ -625,23 +625,6 @@ def test_ctrl_c_in_a_unit_with_its_own_encoder_leaves_no_temp_and_no_segment(tmp
     assert movie.segment_path(unit, fingerprint).is_file() and not list(out.rglob(".*tmp*"))
 
 
-@contextmanager
-def _files_at_most(nbytes: int):
-    """Every file this process writes stops at ``nbytes`` (RLIMIT_FSIZE, SIGXFSZ ignored): a
-    write past it fails as on a full disk (EFBIG instead of ENOSPC), the same short write."""
-    import resource
-    import signal
-
-    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
-    before = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, hard))
-    try:
-        yield
-    finally:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
-        signal.signal(signal.SIGXFSZ, before)
-
-
 def test_a_full_disk_mid_render_is_one_line_and_leaves_no_truncated_file(tmp_path):
     """A disk that fills under the first hold's PNG preview (larger than what is left, the
     text files before it smaller): one line naming the file, and no PNG, EXR or movie in
@@ -652,7 +635,7 @@ def test_a_full_disk_mid_render_is_one_line_and_leaves_no_truncated_file(tmp_pat
 
     show = make_project(tmp_path / "p", CUES, fog=FOG, width=480, height=288, extra="render: {fog_steps: 2}\n")
     out = tmp_path / "out"
-    with _files_at_most(8_000), pytest.raises(ShowrenderError) as err:   # the PNG: about 18 kB
+    with files_at_most(8_000), pytest.raises(ShowrenderError) as err:   # the PNG: about 18 kB
         render(show, out)
     line = str(err.value)
     assert "\n" not in line and "cue_1_f000000.png: cannot write PNG" in line and "rerun with --resume" in line, line
@@ -668,7 +651,7 @@ def test_a_full_disk_at_the_lock_is_one_line_and_leaves_no_lock(tmp_path):
     another render's for STALE_AFTER_S, refusing the next render for ten minutes)."""
     show = make_project(tmp_path / "p", CUES, extra="render: {fog_steps: 0}\n")
     out = tmp_path / "out"
-    with _files_at_most(10), pytest.raises(ShowrenderError) as err:
+    with files_at_most(10), pytest.raises(ShowrenderError) as err:
         render(show, out, video=False)
     line = str(err.value)
     assert "\n" not in line and "render.lock: cannot write" in line and "File too large" in line, line
