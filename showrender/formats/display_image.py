@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from showrender.errors import FormatError
-from showrender.formats.atomic import temp_path
+from showrender.formats.atomic import remove_quietly, temp_path
 from showrender.formats.exr import read_exr
 from showrender.formats.registry import Format, registry
 
@@ -24,6 +24,17 @@ def read_image(path: str | Path) -> np.ndarray:
 
 
 PNG_FILTER_SUB = 16  # libpng's PNG_FILTER_SUB flag
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk that closes every whole PNG
+
+
+def _ends_whole(path: Path) -> bool:
+    """Whether the PNG at ``path`` ends with its IEND chunk (a file cut short does not)."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(-len(_PNG_END), os.SEEK_END)
+            return fh.read() == _PNG_END
+    except OSError:  # shorter than the chunk itself
+        return False
 
 
 def write_png(path: str | Path, rgb8: np.ndarray, color_space: str | None = "sRGB") -> Path:
@@ -54,19 +65,23 @@ def write_png(path: str | Path, rgb8: np.ndarray, color_space: str | None = "sRG
     if not out.open(str(tmp), spec):
         reason = out.geterror().strip() or oiio.geterror().strip() or f"cannot create {tmp}"
         raise FormatError(path, None, f"cannot write PNG: {reason.splitlines()[0]}")
-    ok = out.write_image(rgb8)
-    # a short write (a full disk) is only in the error text: write_image still says it went well
-    error = out.geterror().strip()
-    ok = out.close() and ok and not error
-    if not ok:
-        tmp.unlink(missing_ok=True)
-        reason = error or out.geterror().strip() or "disk full?"
-        raise FormatError(path, None, f"cannot write PNG: {reason.splitlines()[0]}")
     try:
+        ok = out.write_image(rgb8)
+        # a short write (a full disk) is only in the error text: write_image still says it went well
+        error = out.geterror().strip()
+        ok = out.close() and ok and not error
+        if ok and not _ends_whole(tmp):  # nor is the loss of the last bytes, flushed as the file closes
+            ok, error = False, f"the file was cut short at {tmp.stat().st_size} bytes (a full disk?)"
+        if not ok:
+            reason = error or out.geterror().strip() or "disk full?"
+            raise FormatError(path, None, f"cannot write PNG: {reason.splitlines()[0]}")
         os.replace(tmp, path)
     except OSError as err:
-        tmp.unlink(missing_ok=True)
+        remove_quietly(tmp)
         raise FormatError(path, None, f"cannot write PNG: {err.strerror or err}") from None
+    except BaseException:  # the error above, or Ctrl-C: no temp stays beside the target
+        remove_quietly(tmp)
+        raise
     return path
 
 

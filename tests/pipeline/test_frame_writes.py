@@ -645,6 +645,22 @@ def test_a_full_disk_mid_render_is_one_line_and_leaves_no_truncated_file(tmp_pat
     assert not list(out.rglob(".*tmp*"))
 
 
+@pytest.mark.parametrize("short", [1, 20, 300])
+def test_a_preview_cut_short_by_a_full_disk_is_an_error_not_a_png(tmp_path, short):
+    """The loss of a PNG's last bytes (flushed as OpenImageIO closes the file) is in neither
+    its return values nor its error text: a preview short by 13 bytes or more was renamed
+    into place cut (by 1 to 12, without its IEND chunk). Now one line and no file."""
+    from showrender.errors import FormatError
+    from showrender.formats.display_image import write_png
+
+    rng = np.random.default_rng(2)
+    img = (120 + rng.integers(0, 20, (96, 160, 3))).astype(np.uint8)
+    whole = write_png(tmp_path / "whole.png", img).stat().st_size
+    with files_at_most(whole - short), pytest.raises(FormatError, match=r"cut.png: cannot write PNG: .*cut short"):
+        write_png(tmp_path / "cut.png", img)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["whole.png"]
+
+
 def test_a_full_disk_at_the_lock_is_one_line_and_leaves_no_lock(tmp_path):
     """The folder's lock is a render's first write: a disk with no room for its few bytes
     is one line, and no empty lock stays behind (one from no host and no pid reads as
