@@ -436,6 +436,12 @@ class _Reader:
         if wheel_kind and re.fullmatch(r"(open|white|no gobo|open/hole)", low):
             return Capability(rng, "WheelSlot", props={"slotNumber": (Entity(1.0), Entity(1.0))},
                               extra={"wheel": wheel_name}, comment=text)
+        if wheel_kind == "Color" and _COLOUR_OFF.fullmatch(low):
+            # a colour macro switched off: the emitters mix as they are. Read as Generic, the
+            # encoder cleared such a channel for a mix with its first white-named range instead
+            # (Cameo ROOT Par 6 "11 Channel": 102-109 "Warm White" on a channel that overrides
+            # the RGBWA+UV mix, so red sent warm white to the rig)
+            return Capability(rng, "NoFunction", comment=text)
         named = col.color_of_name(text) if wheel_kind == "Color" and not preset and not res1 else None
         if named is not None and len(text.split()) <= 3 and not re.search(r"\d", text):
             # a colour named only in the text (older definitions: the Futurelight DJScan250's wheel is
@@ -489,6 +495,12 @@ class _Reader:
         if preset == "NoFunction" or low in ("no function", "nothing"):
             return Capability(rng, "NoFunction", comment=text)
         return Capability(rng, "Generic", comment=text)
+
+
+# A colour-group range that switches the macro or wheel off ("Off", "Color off", "Macro colour off",
+# "None", "No colour macro / use RGB channels"); "LEDs off", "Blackout" or "Laser off" are dark, not these
+_COLOUR_OFF = re.compile(r"(?:(?:colou?r )?macros? )?(?:colou?r )?off|none|no colou?r(?: macro)?(?: / use rgb channels)?"
+                         r"|no function \(off\)|off \(no function\)")
 
 
 def read(path: str | Path, **_: Any) -> FixtureProfile:
