@@ -359,6 +359,7 @@ class _Reader:
         wheel_slots: list[WheelSlot] = [WheelSlot(type="Open")]
         wheel_name = name
         wheel_kind = "Color" if group == "Colour" else "Gobo" if group == "Gobo" else None
+        beam = _beam_function(name, group, self.root)
         for j, c in enumerate(raw):
             w = f"{where}.Capability[{j}]"
             lo = self.int_attr(c, "Min", w, 0, 255)
@@ -370,7 +371,8 @@ class _Reader:
             if lo > expect:  # QLC+ allows gaps: they do nothing
                 caps.append(Capability((expect, lo - 1), "NoFunction"))
             expect = hi + 1
-            caps.append(self.capability(c, (lo, hi), group, name, colour, wheel_kind, wheel_slots, wheel_name))
+            caps.append((self.beam_capability(beam, c, (lo, hi)) if beam else None)
+                        or self.capability(c, (lo, hi), group, name, colour, wheel_kind, wheel_slots, wheel_name))
         if expect <= 255:
             caps.append(Capability((expect, 255), "NoFunction"))
         if wheel_kind and len(wheel_slots) > 1:
@@ -387,6 +389,52 @@ class _Reader:
         if group in ("Pan", "Tilt"):
             return self.channel_preset("Position" + group, name)[0][0]
         return _whole("Generic")
+
+    def beam_capability(self, kind: str, c, rng: tuple[int, int]) -> Capability | None:
+        """One range of a frost, iris, zoom or focus channel named so but given no channel preset
+        (older definitions: the MAC Viper Performance's "Frost" 0-255 "No frost → Full frost"
+        and "Iris" "Open → closed", the Sharpy's "Frost"), read by its text; None for what is no
+        setting of the beam (a pulse, a macro, an effect), which the other rules read.
+
+        A range whose text names both ends runs from the one named first to the other ("Open →
+        closed", "Max -> Min", "0=in 255=out"); one naming a single end of a frost or an iris is
+        that state over the whole range ("Frost off", "Full frost", "Open (hard edge)"); one
+        naming neither runs the usual way (no frost to full, open to closed, narrow to wide, near
+        to far) where it is the whole channel or says it is an amount ("Linear frost", "0-100").
+        """
+        text = (c.text or "").strip()
+        low = text.lower()
+        if _BEAM_NOT_A_SETTING.search(low):
+            return None
+        words = _CAP_PRESET_WORDS.get(c.get("Preset") or "", "") + low
+        start, end = _BEAM_ENDS[kind]
+        a, b = start.search(words), end.search(words)
+        if (a and b) or ((a or b) and rng[1] - rng[0] >= 8 and _RANGE_WORDS.search(words)):
+            # "Open → closed", "0=in 255=out", "Open to retracted": from the end named first
+            ends = (0, 1) if a and (b is None or a.start() < b.start()) else (1, 0)
+        elif a or b:     # "Frost off", "Full frost", "Open (hard edge)": one state over the range
+            if kind not in ("Frost", "Iris"):
+                return None
+            ends = (0, 0) if a else (1, 1)
+        elif rng[1] - rng[0] >= 200 or (rng[1] - rng[0] >= 8 and _RANGE_WORDS.search(words)) or \
+                _AMOUNT_WORDS.search(words):
+            # "Linear frost", "0-100", the whole channel without words: the usual way (a short
+            # range named otherwise, "Clear", "CTB" on a Pilot 575's "Zoom", is something else)
+            ends = (0, 1)
+        else:
+            return None
+        if kind == "Zoom":
+            lens = self.lens or (None, None)
+            pair = ((Entity(lens[0], "deg"), Entity(lens[1], "deg")) if lens[0] is not None
+                    else (Entity(keyword="narrow"), Entity(keyword="wide")))
+        elif kind == "Focus":
+            pair = (Entity(keyword="near"), Entity(keyword="far"))
+        elif kind == "Iris":
+            pair = (Entity(100.0, "%"), Entity(0.0, "%"))    # the start words are the open ones
+        else:
+            pair = (Entity(0.0, "%"), Entity(100.0, "%"))
+        prop = {"Frost": "frostIntensity", "Iris": "openPercent", "Zoom": "angle", "Focus": "distance"}[kind]
+        return Capability(rng, kind, props={prop: (pair[ends[0]], pair[ends[1]])}, comment=text)
 
     def capability(self, c, rng, group, name, colour, wheel_kind, slots, wheel_name) -> Capability:
         preset = c.get("Preset") or ""
@@ -501,6 +549,37 @@ class _Reader:
 # "None", "No colour macro / use RGB channels"); "LEDs off", "Blackout" or "Laser off" are dark, not these
 _COLOUR_OFF = re.compile(r"(?:(?:colou?r )?macros? )?(?:colou?r )?off|none|no colou?r(?: macro)?(?: / use rgb channels)?"
                          r"|no function \(off\)|off \(no function\)")
+
+
+# A channel named for one setting of the beam ("Frost", "Iris", "Zoom - Coarse", "Focus 1"); a fine
+# byte, a speed, a time or a macro channel is not one, nor is a laser's "Zoom" (a pattern's size)
+_BEAM_NAME = re.compile(r"\s*(frost|iris|zoom|focus)(?:\s*-?\s*(?:coarse|\(coarse\)|msb|[12]))?\s*", re.IGNORECASE)
+_BEAM_NOT_A_SETTING = re.compile(r"puls|strob|random|macro|effect|auto|speed|sound|shak|reset|program|chase|"
+                                 r"loop|rotat|alternat|mode|time|music|audio|ascen|descen", re.IGNORECASE)
+# the words of each end of a beam setting: the first tuple item is frost out, iris open, zoom
+# narrow, focus near (the start of the usual direction)
+_BEAM_ENDS = {
+    "Frost": (re.compile(r"\bno\b|\boff\b|\bopen|exclud|retract|\bout\b|\b0 ?%|\bmin"),
+              re.compile(r"\bfull|\bon\b|insert(?!ion)|\b100 ?%|\bmax|\bclos")),
+    "Iris": (re.compile(r"\bopen|\bmax|\bwide|\bbig|\blarge"), re.compile(r"\bclose|\bmin|\bnarrow|\bsmall")),
+    "Zoom": (re.compile(r"\bsmall|\bnarrow|\bmin|\bspot|\bin\b"), re.compile(r"\bbig|\bwide|\bmax|\bflood|\bout\b|\blarge")),
+    "Focus": (re.compile(r"\bnear|\bclose|\bin\b"), re.compile(r"\bfar|\binfinit|\bout\b")),
+}
+# a text that runs between two states ("open to closed", "0% - 100%", "Max -> Min")
+_RANGE_WORDS = re.compile(r"\bto\b|→|->|>|<|\s[-–~…]\s?|\d\s?[-–~…]\s?\d|…")
+_AMOUNT_WORDS = re.compile(r"linear|variable|insertion|adjust|continuous|proportional|%")
+# QLC+ capability presets that say a direction
+_CAP_PRESET_WORDS = {"SmallToBig": "small to big ", "BigToSmall": "big to small "}
+
+
+def _beam_function(name: str, group: str, root) -> str | None:
+    """Frost, Iris, Zoom or Focus for a channel named so in a group that may hold it, else None."""
+    m = _BEAM_NAME.fullmatch(name)
+    if m is None or group in ("Speed", "Maintenance", "Nothing", "Intensity", "Pan", "Tilt", "Colour"):
+        return None
+    if any((t.text or "").strip() == "Laser" for t in _kids(root, "Type")):
+        return None
+    return m.group(1).capitalize()
 
 
 def read(path: str | Path, **_: Any) -> FixtureProfile:

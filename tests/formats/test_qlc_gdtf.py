@@ -133,3 +133,24 @@ def test_unsafe_and_corrupt_gdtf_archives(tmp_path):
         gdtf.read(_zip(tmp_path / "d.gdtf", {"description.xml": '<!DOCTYPE GDTF [<!ENTITY a "b">]><GDTF/>'}))
     with pytest.raises(FormatError, match="expected <GDTF><FixtureType>"):
         gdtf.read(_zip(tmp_path / "e.gdtf", {"description.xml": "<Other/>"}))
+
+
+@pytest.mark.parametrize("ofl_rel,qlc_rel,modes", [
+    ("martin/mac-viper-performance.json", "Martin/Martin-MAC-Viper-Performance.qxf", ("Extended 16-bit", "Extended")),
+    ("clay-paky/sharpy.json", "Clay_Paky/Clay-Paky-Sharpy.qxf", ("Standard", "Standard")),
+])
+def test_frost_and_iris_without_a_channel_preset_work_as_in_ofl(shared, ofl_rel, qlc_rel, modes):
+    """The QLC+ Viper's "Frost" (0-255 "No frost → Full frost") and "Iris" ("Open → closed", in
+    the Shutter group) and the Sharpy's "Frost" have no channel preset: they were Generic and a
+    shutter that is always open, so frost and iris were ignored ("no frost channel")."""
+    a = FixtureModel(load_profile(shared / "ofl/fixtures" / ofl_rel), modes[0])
+    b = FixtureModel(load_profile(shared / "qlcplus/resources/fixtures" / qlc_rel), modes[1])
+    for frost, iris in ((0.0, 1.0), (0.5, None), (1.0, None), (0.0, 0.4)):
+        if iris is not None and not a.has("Iris"):
+            continue
+        t = BeamTarget(intensity=1.0, frost=frost, iris=iris)
+        (da, wa), (db, wb) = a.encode(t), b.encode(t)
+        assert wa == wb == [], (t, wa, wb)
+        sa, sb = a.evaluate(da), b.evaluate(db)
+        assert sb.frost == pytest.approx(sa.frost, abs=0.01) and sb.frost == pytest.approx(frost, abs=0.01)
+        assert sb.iris == pytest.approx(sa.iris, abs=0.01), t
