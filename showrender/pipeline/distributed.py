@@ -36,6 +36,7 @@ already written is complete (atomic writes), so ``--resume`` goes on.
 
 from __future__ import annotations
 
+import errno
 import logging
 import os
 import resource
@@ -57,6 +58,9 @@ from showrender.pipeline.show_render import (
 
 TOPIC = "showrender-progress"
 TASK_RETRIES = 2  # for a task that raised MemoryError; a dead worker's tasks are Dask's allowed-failures
+# A worker's storage errors: the user's to fix (free space, mount read-write, grant the worker's
+# user the folder), so one line like any user error; other OSErrors stay the traceback they are.
+STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM})
 
 
 class DistributedError(ShowrenderError):
@@ -206,6 +210,14 @@ def run_unit(task: UnitTask) -> UnitResult:
     except ShowrenderError as err:
         # a user error is not retried and travels as text (its one line), whatever its class
         return UnitResult(task.index, "", "error", error=str(err))
+    except OSError as err:
+        # raised as itself, the client would take it for the scheduler lost (its OSError)
+        if err.errno not in STORAGE_ERRNOS:
+            raise
+        where = err.filename if err.filename is not None else job.opts.out
+        return UnitResult(task.index, "", "error", error=(
+            f"{where}: {err.strerror} (on {os.uname().nodename}, pid {os.getpid()}); every file already "
+            "written is complete: rerun with --resume"))
     except BaseException as err:
         if _is_out_of_memory(err):
             raise MemoryError(f"unit {task.index + 1}: out of memory on {os.uname().nodename}: {err}") from None

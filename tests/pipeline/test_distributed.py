@@ -391,6 +391,43 @@ def test_a_late_worker_checks_itself_before_its_first_unit(project, tmp_path, mo
         assert "another show file" in unit_error(replace(now, show_stamp=("x", 0, 0)))
 
 
+def test_a_workers_full_disk_is_one_line_naming_the_worker(project, tmp_path, monkeypatch):
+    """A storage error on a worker (a full disk, a read-only or unwritable folder there) ends
+    the render with one line naming the file and the worker, as in one process; it used to
+    travel to the client as the OSError itself, which the client reads as the scheduler
+    lost ("lost the Dask scheduler (OSError: ...)"). Any other OSError stays a traceback."""
+    import errno
+
+    from showrender.pipeline import distributed as dist
+    from showrender.pipeline.render_lock import RenderLock
+    from showrender.pipeline.show_render import Renderer, plan_chunks, plan_units, prepare
+
+    out = tmp_path / "o"
+    opts = RenderOptions(out=out)
+    prep = prepare(read_show(project), opts)
+    unit = plan_units(plan_chunks(prep, opts)[0])[0]
+    with RenderLock(out, None, echo=lambda s: None):
+        job = dist.make_job(prep, Renderer(prep, out, opts), None, opts, False)
+        task = dist.UnitTask(job, 0, (unit[0].start, unit[-1].stop))
+        monkeypatch.setattr(dist, "_CHECKED", set())
+        frame = str(out / "frames" / "f000001.exr")
+        for code, words in ((errno.ENOSPC, "No space left on device"), (errno.EROFS, "Read-only file system")):
+            def full(ctx, task, code=code, words=words):
+                raise OSError(code, words, frame)
+
+            monkeypatch.setattr(dist, "_render_unit", full)
+            line = dist.run_unit(task).error
+            assert line is not None and "\n" not in line, line
+            assert f"{frame}: {words}" in line and f"on {os.uname().nodename}" in line and "--resume" in line
+
+        def bug(ctx, task):
+            raise OSError(errno.EBADF, "Bad file descriptor")
+
+        monkeypatch.setattr(dist, "_render_unit", bug)
+        with pytest.raises(OSError, match="Bad file descriptor"):
+            dist.run_unit(task)
+
+
 # ---- errors ----------------------------------------------------------------------
 
 def test_an_unreachable_scheduler_is_one_line(project, tmp_path):
