@@ -241,7 +241,7 @@ def write_steps(sizes: list[tuple[int, int]], count: int, steps: int, device: to
     torch.set_num_threads(kernel_threads())  # the render's split: the writer's core is not the kernel's
     print(f"frame writes, step by step: {count} fade frames per size, best of 3; CPU = the process's CPU time "
           f"(all threads), wall = elapsed; torch {torch.get_num_threads()} threads, load average "
-          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+          + _load_average())
     print(f"{'size':>10} {'step':<32} {'CPU ms':>8} {'wall ms':>8} {'bytes':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         for width, height in sizes:
@@ -331,7 +331,7 @@ def write_split(size: tuple[int, int], frames: int, moving: int, steps: int, dev
     threads0 = torch.get_num_threads()
     print(f"write split at {width}x{height}, {frames} frames of a fade with {moving} spot(s) moving, EXR + PNG + "
           f"H.264 (the renderer's loop, cold cache each time), load average "
-          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+          + _load_average())
     print(f"{'torch thr':>9} {'EXR thr':>7} {'ahead':>5} {'CPU ms/frame':>12} {'wall ms/frame':>13}")
     with tempfile.TemporaryDirectory() as tmp:
         for torch_threads, exr_threads, ahead in configs:
@@ -366,7 +366,7 @@ def write_sizes(folders: list[Path], every: int, fades: int = 86_400, holds: int
 
     print(f"EXR bytes and write time per compression on rendered frames (every {every}-th), OpenEXR pool as the "
           f"render sets it beside the writer (1 thread); 2-hour show = {fades} fade frames + {holds} hold stills; "
-          f"ZIP level settable: {zip_level_settable()}; load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+          f"ZIP level settable: {zip_level_settable()}; load average " + _load_average())
 
     set_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
@@ -478,7 +478,7 @@ def show_with_files(size: tuple[int, int], moving: int, steps: int, device: torc
           f"{renderer.previews}, H.264; written ahead {ahead if ahead is not None else 'default'}, torch/OpenEXR "
           f"threads {split[0]}/{split[1]}): {images} images of {dmx.frame_count} frames in {wall:.1f} s wall, "
           f"{cpu:.1f} s CPU ({mine:.1f} s kernel thread, {rest:.1f} s writing threads); load average "
-          + " ".join(f"{x:.2f}" for x in load0) + " before, " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+          + _load_average(load0) + " before, " + _load_average()
           + " after")
     behind = renderer.exr_threads_behind() if hasattr(renderer, "exr_threads_behind") else split[1]
     print(f"the kernel's thread waited on the writer {renderer.writer_wait_s:.1f} s of the {wall:.1f} s wall "
@@ -712,6 +712,11 @@ def write_project(root: Path, venue: Venue, show: Show) -> Path:
 
 def _load() -> str:
     return "load %.1f %.1f %.1f" % os.getloadavg()
+
+
+def _load_average(values: tuple[float, float, float] | None = None) -> str:
+    """``uptime``'s three load averages (now, or ``values`` read earlier), two decimals."""
+    return " ".join(f"{x:.2f}" for x in (values or os.getloadavg()))
 
 
 def _cpu_with_children() -> float:
