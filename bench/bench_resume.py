@@ -2,7 +2,7 @@
 
 Times, on a show file (default the demo), the fingerprints of every render
 unit (one pass over the show's DMX at every sampled instant) and the check
-of a unit's files (one EXR header read per image), and extrapolates both to
+of a unit's files (one EXR header read and chunk table check per image), and extrapolates both to
 a 2-hour show of 86,400 transition frames and 1,440 holds.
 
     python bench/bench_resume.py [SHOW.yaml] [--scale 0.25]
@@ -19,7 +19,7 @@ import numpy as np
 
 
 def main() -> None:
-    from showrender.formats.exr import read_exr_header, write_exr
+    from showrender.formats.exr import chunks_complete, read_exr_header, write_exr
     from showrender.formats.show_yaml import read_show
     from showrender.pipeline.show_render import RenderOptions, Renderer, plan_chunks, plan_units, prepare
 
@@ -42,14 +42,16 @@ def main() -> None:
                   header=renderer.header(chunks[0], 0, "0" * 64), half=True)
         reads = 200
         header = min(_timed(lambda: [read_exr_header(path) for _ in range(reads)]) for _ in range(3)) / reads
+        height, comp = prep.venue.height, renderer.compression
+        table = min(_timed(lambda: [chunks_complete(path, height, comp) for _ in range(reads)]) for _ in range(3)) / reads
     per_image = best / images
     show_images = 86_400 + 1_440
     print(f"{show.name}: {len(units)} units, {images} images, {last - first} frames, "
           f"{prep.venue.width}x{prep.venue.height}")
     print(f"fingerprints: {best:.3f} s, {per_image * 1e3:.2f} ms per image")
-    print(f"EXR header read: {header * 1e3:.2f} ms")
+    print(f"EXR header read: {header * 1e3:.2f} ms, its chunk table checked (the file whole): {table * 1e3:.3f} ms")
     print(f"2-hour show ({show_images} images): fingerprints {per_image * show_images:.0f} s, "
-          f"checking the files {header * show_images:.0f} s")
+          f"checking the files {(header + table) * show_images:.0f} s")
 
 
 def _timed(fn) -> float:

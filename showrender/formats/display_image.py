@@ -27,7 +27,7 @@ PNG_FILTER_SUB = 16  # libpng's PNG_FILTER_SUB flag
 _PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk that closes every whole PNG
 
 
-def _ends_whole(path: Path) -> bool:
+def png_complete(path: Path) -> bool:
     """Whether the PNG at ``path`` ends with its IEND chunk (a file cut short does not)."""
     try:
         with open(path, "rb") as fh:
@@ -70,7 +70,7 @@ def write_png(path: str | Path, rgb8: np.ndarray, color_space: str | None = "sRG
         # a short write (a full disk) is only in the error text: write_image still says it went well
         error = out.geterror().strip()
         ok = out.close() and ok and not error
-        if ok and not _ends_whole(tmp):  # nor is the loss of the last bytes, flushed as the file closes
+        if ok and not png_complete(tmp):  # nor is the loss of the last bytes, flushed as the file closes
             ok, error = False, f"the file was cut short at {tmp.stat().st_size} bytes (a full disk?)"
         if not ok:
             reason = error or out.geterror().strip() or "disk full?"

@@ -176,7 +176,7 @@ def write_exr(
         _use_threads()
         with _zip_level(zip_level if compression in DEFLATING else None), OpenEXR.File(hdr, chans) as f:
             f.write(str(tmp))
-        if not _chunks_complete(tmp, values.shape[0], compression):
+        if not chunks_complete(tmp, values.shape[0], compression):
             raise OSError(f"the file was cut short at {tmp.stat().st_size} bytes (a full disk?)")
         os.replace(tmp, path)
     except (OSError, RuntimeError) as err:
@@ -195,10 +195,11 @@ _LINES_PER_CHUNK = {"none": 1, "zips": 1, "zip": 16, "piz": 32, "dwaa": 32, "dwa
 _MAGIC = b"\x76\x2f\x31\x01"
 
 
-def _chunks_complete(path: Path, height: int, compression: str) -> bool:
-    """Whether the scanline EXR :func:`write_exr` just wrote at ``path`` (``height`` rows)
-    holds all its chunks: every entry of its chunk table set and the last chunk ending at
-    the file's end. OpenEXR does not report a failure of the file's last buffered bytes
+def chunks_complete(path: Path, height: int, compression: str) -> bool:
+    """Whether the scanline EXR at ``path`` (``height`` rows, ``compression``), as
+    :func:`write_exr` writes it, holds all its chunks: every entry of its chunk table set and
+    the last chunk ending at the file's end (a resume asks it of the files it keeps: a copy
+    cut short keeps its header). OpenEXR does not report a failure of the file's last buffered bytes
     (flushed as it closes the file): on a full disk the chunk table, written last over its
     zeros, and the tail are lost and the write returns as if it had succeeded (measured:
     a 9 kB frame short by 1 to 300 bytes). Reads the header and the table, not the pixels."""
@@ -207,24 +208,29 @@ def _chunks_complete(path: Path, height: int, compression: str) -> bool:
     try:
         with open(path, "rb") as fh:
             size = os.fstat(fh.fileno()).st_size
-            head = fh.read(64 * 1024)
+            head = fh.read(16 * 1024)  # a frame's header is about 1.5 kB (a resume reads every frame's)
             if head[:4] != _MAGIC:
                 return False
             pos = 8  # the magic number and the version field
             while pos < len(head) and head[pos] != 0:  # attributes: name \0 type \0 int32 size, value
                 type_end = head.index(b"\0", head.index(b"\0", pos) + 1)
                 pos = type_end + 5 + struct.unpack_from("<i", head, type_end + 1)[0]
-            count = -(-height // _LINES_PER_CHUNK[compression])
-            if pos + 1 + 8 * count > len(head):
+            if pos >= len(head):
                 return False
+            count = -(-height // _LINES_PER_CHUNK[compression])
+            if pos + 1 + 8 * count > len(head):  # a long table (ZIPS at 2160 rows: 17 kB)
+                fh.seek(pos + 1)
+                head, pos = fh.read(8 * count), -1
+                if len(head) < 8 * count:
+                    return False
             offsets = struct.unpack_from(f"<{count}Q", head, pos + 1)
-            if min(offsets) == 0:
+            if min(offsets) == 0 or max(offsets) + 8 > size:
                 return False
             fh.seek(max(offsets))
             last = fh.read(8)  # the last chunk's int32 y and int32 byte count
             return len(last) == 8 and max(offsets) + 8 + struct.unpack("<ii", last)[1] == size
-    except (ValueError, struct.error):  # an attribute running past what was read: not whole
-        return False
+    except (ValueError, struct.error, KeyError):  # an attribute running past what was read; another
+        return False                                  # compression than asked: not a whole file of ours
 
 
 _ZIP_LEVEL_LOCK = threading.Lock()

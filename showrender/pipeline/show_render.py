@@ -466,10 +466,12 @@ class Renderer:
             yield img
 
     def status(self, unit: list[Chunk], fingerprint: str) -> str:
-        """``complete`` (every file there, every EXR with ``fingerprint``), ``changed`` (an
-        EXR made by something else: another show content, venue, profile, option or
-        version), ``incomplete`` (files missing, the rest right) or ``new`` (none there)."""
-        from showrender.formats.exr import read_exr_header
+        """``complete`` (every file there and whole, every EXR with ``fingerprint``), ``changed``
+        (an EXR made by something else: another show content, venue, profile, option or
+        version), ``incomplete`` (files missing or cut short, the rest right) or ``new`` (none
+        there)."""
+        from showrender.formats.display_image import png_complete
+        from showrender.formats.exr import chunks_complete, read_exr_header
 
         names = [(n, has_preview(c, self.previews)) for c in unit for n in chunk_files(c, False)]
         found = missing = 0
@@ -485,7 +487,10 @@ class Renderer:
                 made_by = None
             if made_by != fingerprint:
                 return "changed"
-            if png and not path.with_suffix(".png").is_file():
+            # a file cut short keeps its header (a copy interrupted, a full disk before the writers
+            # checked their files): its unit is rendered again, as for one missing
+            if not chunks_complete(path, self.prep.venue.height, self.compression) or \
+                    png and not png_complete(path.with_suffix(".png")):
                 missing += 1
         if found == 0:
             return "new"

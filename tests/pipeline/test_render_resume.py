@@ -139,6 +139,22 @@ def test_a_re_baked_distance_map_renders_again_on_resume(tmp_path):
     assert s.skipped_chunks == 0 and s.rendered == {"changed": 4}
 
 
+def test_resume_renders_again_a_unit_whose_file_was_cut_short(tmp_path):
+    """A file cut short keeps its header, fingerprint and all (a copy of the folder that was
+    interrupted, a full disk under a showrender that did not check its files): its unit is
+    rendered again, as for a missing file, and ends whole; the other units are kept."""
+    show = make_project(tmp_path / "p", CUES, fog=FOG.replace("chunk_frames: 8}", "chunk_frames: 8, previews: all}"))
+    out = tmp_path / "out"
+    render(show, out)
+    whole = digests(out)
+    for name in ("frames/f000012.exr", "holds/cue_1_f000000.png"):   # two units: cue 2's fade, cue 1's hold
+        data = (out / name).read_bytes()
+        (out / name).write_bytes(data[: len(data) - 100])
+    s = render(show, out, resume=True)
+    assert s.rendered == {"incomplete": 2} and s.skipped_chunks == 2
+    assert digests(out) == whole
+
+
 def test_resume_does_not_trust_files_it_did_not_make(tmp_path):
     show = make_project(tmp_path / "p", CUES, fog=FOG)
     out = tmp_path / "out"
