@@ -46,6 +46,9 @@ def copy_file_atomic(source: Path, dest: Path) -> Path:
     except OSError as err:
         remove_quietly(tmp)
         raise FormatError(dest, None, f"cannot write: {err.strerror or err}") from None
+    except BaseException:  # Ctrl-C mid-copy: no temp stays beside the target
+        remove_quietly(tmp)
+        raise
     return dest
 
 
@@ -61,4 +64,7 @@ def write_text_atomic(path: str | Path, text: str, encoding: str = "utf-8", newl
     except OSError as err:
         remove_quietly(tmp)
         raise FormatError(path, None, f"cannot write: {err.strerror or err}") from None
+    except BaseException:  # Ctrl-C, or text the encoding cannot hold (a bug): no temp stays either
+        remove_quietly(tmp)
+        raise
     return path

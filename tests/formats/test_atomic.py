@@ -8,7 +8,7 @@ import os
 import pytest
 
 from showrender.errors import FormatError
-from showrender.formats.atomic import write_text_atomic
+from showrender.formats.atomic import copy_file_atomic, write_text_atomic
 
 
 def test_a_full_disk_keeps_the_old_file_and_leaves_no_temp(tmp_path, monkeypatch):
@@ -29,3 +29,24 @@ def test_a_full_disk_keeps_the_old_file_and_leaves_no_temp(tmp_path, monkeypatch
 def test_newline_and_encoding_are_kept(tmp_path):
     path = write_text_atomic(tmp_path / "a.csv", "a,b\r\n1,2\r\n", encoding="ascii", newline="")
     assert path.read_bytes() == b"a,b\r\n1,2\r\n"
+
+
+@pytest.mark.parametrize("write", ["text", "copy"])
+def test_ctrl_c_before_the_rename_leaves_no_temp(tmp_path, monkeypatch, write):
+    source = write_text_atomic(tmp_path / "src" / "a.txt", "source\n")
+    path = write_text_atomic(tmp_path / "out" / "a.txt", "old\n")
+
+    def interrupted(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_text_atomic(path, "new\n") if write == "text" else copy_file_atomic(source, path)
+    monkeypatch.undo()
+    assert path.read_text() == "old\n" and [p.name for p in path.parent.iterdir()] == ["a.txt"]
+
+
+def test_text_the_encoding_cannot_hold_leaves_no_temp(tmp_path):
+    with pytest.raises(UnicodeEncodeError):
+        write_text_atomic(tmp_path / "a.txt", "caf\u00e9\n", encoding="ascii")
+    assert list(tmp_path.iterdir()) == []
