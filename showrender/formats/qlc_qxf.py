@@ -360,6 +360,11 @@ class _Reader:
         wheel_name = name
         wheel_kind = "Color" if group == "Colour" else "Gobo" if group == "Gobo" else None
         beam = _beam_function(name, group, self.root)
+        # a prism's rotation or index channel ("Prism Rotation", "Prism indexing angle, rotation
+        # speed and direction") turns the prism another channel puts in, unless it says it takes
+        # the prism out too: its "Prism stop, indexed at 0°" put a prism in every cue of the Viper
+        prism_turns = group == "Prism" and bool(_PRISM_TURN_NAME.search(name)) and not any(
+            _PRISM_TAKEN_OUT.search((c.text or "").lower()) for c in raw)
         for j, c in enumerate(raw):
             w = f"{where}.Capability[{j}]"
             lo = self.int_attr(c, "Min", w, 0, 255)
@@ -371,6 +376,9 @@ class _Reader:
             if lo > expect:  # QLC+ allows gaps: they do nothing
                 caps.append(Capability((expect, lo - 1), "NoFunction"))
             expect = hi + 1
+            if prism_turns:
+                caps.append(_prism_rotation(c, (lo, hi)))
+                continue
             caps.append((self.beam_capability(beam, c, (lo, hi)) if beam else None)
                         or self.capability(c, (lo, hi), group, name, colour, wheel_kind, wheel_slots, wheel_name))
         if expect <= 255:
@@ -536,8 +544,9 @@ class _Reader:
             ends = ((Entity(rng[0] / 255 * top, "deg"), Entity(rng[1] / 255 * top, "deg")) if top
                     else (Entity(rng[0] / 255 * 100, "%"), Entity(rng[1] / 255 * 100, "%")))
             return Capability(rng, group, props={"angle": ends}, comment=text)
-        if group == "Prism" and "prism" in low and not re.search(r"\b(no|open|off|out)\b", low):
-            return Capability(rng, "Prism", comment=text)
+        if group == "Prism" and "prism" in low:
+            # "No prism", "Prism excluded": the prism out, where the encoder takes it out
+            return Capability(rng, "NoFunction" if _PRISM_OUT.search(low) else "Prism", comment=text)
         if preset.startswith("Reset") or preset.startswith("Lamp") or group == "Maintenance":
             return Capability(rng, "Maintenance", comment=text)
         if preset == "NoFunction" or low in ("no function", "nothing"):
@@ -570,6 +579,47 @@ _RANGE_WORDS = re.compile(r"\bto\b|→|->|>|<|\s[-–~…]\s?|\d\s?[-–~…]\s?
 _AMOUNT_WORDS = re.compile(r"linear|variable|insertion|adjust|continuous|proportional|%")
 # QLC+ capability presets that say a direction
 _CAP_PRESET_WORDS = {"SmallToBig": "small to big ", "BigToSmall": "big to small "}
+
+
+# a prism taken out ("No prism", "Prism excluded" was a prism put in on the Sharpy)
+_PRISM_OUT = re.compile(r"\b(no|open|off|out|excluded?|disengaged?|removed?|disabled?|without|none)\b")
+# a rotation channel's range that takes the prism out: the channel puts it in too
+_PRISM_TAKEN_OUT = re.compile(r"\bno prism|\bprism\s+(off|out|excluded?|disengaged?|removed?|disabled?)\b|"
+                              r"\bwithout prism")
+_PRISM_TURN_NAME = re.compile(r"\brot\b|rotation|rotate\b|index|speed|spin|angle|direction|zoom|enlarge|\bfine\b",
+                              re.IGNORECASE)
+_DEGREES = re.compile(r"(-?\d+(?:\.\d+)?)\s*(?:°|deg)")
+
+
+def _prism_rotation(c, rng: tuple[int, int]) -> Capability:
+    """One range of a prism rotation or index channel: an indexed angle ("Position 90°", "Prism
+    stop, indexed at 45°"), a rotation ("CW rotation, fast → slow", "Rotation (Slow 1.1rph to fast
+    43rpm)"; counter-clockwise for ccw/backward/reverse), a stop, else no effect (``Generic``)."""
+    text = (c.text or "").strip()
+    low = text.lower()
+    spins = re.search(r"rotat|spin|turn", low) and re.search(r"fast|slow", low)
+    deg = _DEGREES.search(low)
+    if deg and not spins:
+        a = Entity(float(deg.group(1)), "deg")
+        return Capability(rng, "PrismRotation", props={"angle": (a, a)}, comment=text)
+    if spins:
+        way = (" CCW" if re.search(r"\bccw\b|counter|anti|backward|reverse|left", low)
+               else " CW" if re.search(r"\bcw\b|clockwise|forward|right", low) else "")
+        rates = [float(n) / (60.0 if u == "rph" else 1.0) for n, u in re.findall(r"(\d+(?:\.\d+)?)\s*(rpm|rph)", low)]
+        if len(rates) == 2:  # "Fast 43rpm to slow 1.1rph": the file's own speeds (OFL's sign: + is CW)
+            sign = -1.0 if way == " CCW" else 1.0
+            return Capability(rng, "PrismRotation", comment=text,
+                              props={"speed": (Entity(sign * rates[0], "rpm"), Entity(sign * rates[1], "rpm"))})
+        fast_first = low.find("fast") < low.find("slow") if "fast" in low and "slow" in low else "fast" in low
+        ends = (Entity(keyword="fast" + way), Entity(keyword="slow" + way))
+        return Capability(rng, "PrismRotation", props={"speed": ends if fast_first else ends[::-1]}, comment=text)
+    if re.search(r"\bstop", low):
+        return Capability(rng, "PrismRotation", props={"speed": (Entity(keyword="stop"), Entity(keyword="stop"))},
+                          comment=text)
+    if re.search(r"index", low) and rng[1] - rng[0] >= 8:
+        return Capability(rng, "PrismRotation", props={"angle": (Entity(0.0, "deg"), Entity(360.0, "deg"))},
+                          comment=text)
+    return Capability(rng, "Generic", comment=text)
 
 
 def _beam_function(name: str, group: str, root) -> str | None:

@@ -154,3 +154,23 @@ def test_frost_and_iris_without_a_channel_preset_work_as_in_ofl(shared, ofl_rel,
         sa, sb = a.evaluate(da), b.evaluate(db)
         assert sb.frost == pytest.approx(sa.frost, abs=0.01) and sb.frost == pytest.approx(frost, abs=0.01)
         assert sb.iris == pytest.approx(sa.iris, abs=0.01), t
+
+
+@pytest.mark.parametrize("ofl_rel,qlc_rel,modes", [
+    ("martin/mac-viper-performance.json", "Martin/Martin-MAC-Viper-Performance.qxf", ("Extended 16-bit", "Extended")),
+    ("clay-paky/sharpy.json", "Clay_Paky/Clay-Paky-Sharpy.qxf", ("Standard", "Standard")),
+])
+def test_the_prism_is_in_where_ofl_has_it_in(shared, ofl_rel, qlc_rel, modes):
+    """The QLC+ Viper's prism rotation channel ("Prism stop, indexed at 0°") and the Sharpy's
+    "Prism excluded" were prism insertions: both rendered a 3-facet prism in every cue."""
+    a = FixtureModel(load_profile(shared / "ofl/fixtures" / ofl_rel), modes[0])
+    b = FixtureModel(load_profile(shared / "qlcplus/resources/fixtures" / qlc_rel), modes[1])
+    assert b.evaluate(b.defaults()).prism_facets == 0
+    for i in range(a.mode.footprint):   # both files list the channels in the same order
+        for v in (0, 64, 128, 200, 255):
+            dmx = bytearray(a.defaults())
+            dmx[i] = v
+            assert (a.evaluate(bytes(dmx)).prism_facets > 0) == (b.evaluate(bytes(dmx)).prism_facets > 0), (i, v)
+    for prism in (True, False):
+        dmx, warnings = b.encode(BeamTarget(intensity=1.0, prism=prism))
+        assert warnings == [] and (b.evaluate(dmx).prism_facets > 0) == prism
