@@ -15,6 +15,7 @@ of the same function.
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -385,6 +386,7 @@ class _Reader:
             caps.append(Capability((expect, 255), "NoFunction"))
         if wheel_kind and len(wheel_slots) > 1:
             self.wheels[wheel_name] = Wheel(wheel_name, tuple(wheel_slots))
+            caps = [_between_slots(cap, wheel_slots, wheel_name) for cap in caps]
         return tuple(caps)
 
     def whole_for_group(self, group: str, name: str, colour: str | None) -> Capability:
@@ -589,6 +591,39 @@ _PRISM_TAKEN_OUT = re.compile(r"\bno prism|\bprism\s+(off|out|excluded?|disengag
 _PRISM_TURN_NAME = re.compile(r"\brot\b|rotation|rotate\b|index|speed|spin|angle|direction|zoom|enlarge|\bfine\b",
                               re.IGNORECASE)
 _DEGREES = re.compile(r"(-?\d+(?:\.\d+)?)\s*(?:°|deg)")
+
+
+# "Slot 4 → Slot 5", "Color 1 -> Color 2" (the wheel turning from one slot to the next), "Colour 1/Colour 2" (a split)
+_BETWEEN = re.compile(r"\s*(.+?)\s*(→|->|–>|/)\s*(.+?)\s*")
+
+
+def _between_slots(cap: Capability, slots: list[WheelSlot], wheel_name: str) -> Capability:
+    """A wheel range the file names as running from one slot to the next one ("Slot 4 → Slot 5",
+    "Open → Slot 1") or split between them ("Colour 1/Colour 2"): a position between the two
+    slots, which the model blends, instead of no effect (a Viper colour scroll rendered white
+    between its slots). Only neighbours on the wheel (the last slot's next is the first)."""
+    m = _BETWEEN.fullmatch(cap.comment) if cap.type == "Generic" and cap.comment else None
+    if m is None:
+        return cap
+
+    def number(label: str) -> int | None:
+        low = label.lower()
+        if low in ("open", "white", "open white", "no colour", "no color"):
+            return 1
+        return next((i + 1 for i, s in enumerate(slots) if s.name and s.name.lower() == low), None)
+
+    a, b = number(m.group(1)), number(m.group(3))
+    if a is None or b is None:
+        return cap
+    if b == 1 and a == len(slots):
+        b = a + 1                      # the last slot back to the open one: on round
+    if b != a + 1 and a != b + 1:
+        return cap
+    if m.group(2) == "/":
+        half = Entity((a + b) / 2)
+        return replace(cap, type="WheelSlot", props={"slotNumber": (half, half)}, extra={"wheel": wheel_name})
+    return replace(cap, type="WheelSlot", props={"slotNumber": (Entity(float(a)), Entity(float(b)))},
+                   extra={"wheel": wheel_name})
 
 
 def _prism_rotation(c, rng: tuple[int, int]) -> Capability:

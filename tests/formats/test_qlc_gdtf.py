@@ -174,3 +174,17 @@ def test_the_prism_is_in_where_ofl_has_it_in(shared, ofl_rel, qlc_rel, modes):
     for prism in (True, False):
         dmx, warnings = b.encode(BeamTarget(intensity=1.0, prism=prism))
         assert warnings == [] and (b.evaluate(dmx).prism_facets > 0) == prism
+
+
+def test_a_colour_wheel_between_two_slots_blends_them_as_in_ofl(shared):
+    """The QLC+ Viper's colour wheel names its scroll ranges "Slot 1 → Slot 2"...: they were
+    Generic, so a colour scroll rendered white between the slots where OFL blends them."""
+    a = FixtureModel(load_profile(shared / "ofl/fixtures/martin/mac-viper-performance.json"), "Extended 16-bit")
+    b = FixtureModel(load_profile(shared / "qlcplus/resources/fixtures/Martin/Martin-MAC-Viper-Performance.qxf"),
+                     "Extended")
+    wheel = [i for i, mc in enumerate(b.mode.channels) if mc.name == "Color Wheel"][0]
+    for v in (8, 22, 37, 52, 67, 82, 97):          # Open → Slot 1, then Slot n → Slot n + 1, mid-way
+        dmx = bytearray(a.defaults())
+        dmx[wheel] = v
+        ca, cb = a.evaluate(bytes(dmx)).color, b.evaluate(bytes(dmx)).color
+        assert max(abs(x - y) for x, y in zip(ca, cb)) < 0.15, (v, ca, cb)
