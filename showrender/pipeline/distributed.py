@@ -32,6 +32,12 @@ worker died (SIGKILL, out of memory) runs again elsewhere, up to Dask's
 render); a unit that raised
 ``MemoryError`` is retried twice. Errors are one line each; every file
 already written is complete (atomic writes), so ``--resume`` goes on.
+
+Dask cannot stop a task that runs: after the client has stopped (an error,
+Ctrl-C) and released the folder's lock, its workers would go on writing
+their units into the folder, beside the next render there. A worker looks
+at the lock every :data:`LOCK_CHECK_S` seconds while it renders and stops
+at the next image once the lock is gone or another render's.
 """
 
 from __future__ import annotations
@@ -42,6 +48,7 @@ import os
 import resource
 import secrets
 import threading
+import time
 from collections import OrderedDict
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -61,6 +68,10 @@ TASK_RETRIES = 2  # for a task that raised MemoryError; a dead worker's tasks ar
 # A worker's storage errors: the user's to fix (free space, mount read-write, grant the worker's
 # user the folder), so one line like any user error; other OSErrors stay the traceback they are.
 STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM})
+# How often (seconds) a worker rendering a unit looks at the render's lock file (one small read):
+# a task Dask cancelled goes on running, so after the client has stopped (an error, Ctrl-C) and
+# released the folder, a worker would go on writing into it, beside the next render there.
+LOCK_CHECK_S = 5.0
 
 
 class DistributedError(ShowrenderError):
@@ -177,15 +188,30 @@ def check_this_worker(job: Job) -> None:
                               "version on every worker")
     if not os.path.isfile(job.show):
         raise ShowrenderError(f"{where}: cannot see the show file {job.show}; {shared}")
-    if job.holder is not None:
-        try:
-            seen = (Path(job.opts.out) / job.lock).read_text()
-        except OSError:
-            seen = None
-        if seen != job.holder:
-            raise ShowrenderError(f"{where}: cannot see the output folder {job.opts.out} (its {job.lock} is "
-                                  f"{'missing' if seen is None else 'another render' + chr(39) + 's'}); {shared}")
+    lock = _lock_problem(job)
+    if lock is not None:
+        raise ShowrenderError(f"{where}: cannot see the output folder {job.opts.out} (its {lock}); {shared}")
     _CHECKED.add(job.token)
+
+
+def _lock_problem(job: Job, strict: bool = True) -> str | None:
+    """None while the output folder's lock is the one this render's client wrote (or the job
+    has none), else what it is: ``render.lock is missing`` or ``... is another render's``.
+    Not ``strict`` (a check while rendering): a lock that cannot be read now (a storage
+    hiccup) counts as held; only one gone or rewritten stops the unit."""
+    if job.holder is None:
+        return None
+    try:
+        seen = (Path(job.opts.out) / job.lock).read_text()
+    except FileNotFoundError:
+        seen = None
+    except OSError:
+        if not strict:
+            return None
+        seen = None
+    if seen == job.holder:
+        return None
+    return f"{job.lock} is " + ("missing" if seen is None else "another render's")
 
 
 def run_unit(task: UnitTask) -> UnitResult:
@@ -231,9 +257,17 @@ def _render_unit(ctx: _Context, task: UnitTask) -> UnitResult:
     worker = get_worker()
     fingerprint = ctx.fingerprinter.fingerprints([unit])[0]
     status = renderer.status(unit, fingerprint) if job.opts.resume else "render"
-    done = {"images": 0, "frames": 0}
+    done = {"images": 0, "frames": 0, "lock_checked": time.monotonic()}
 
     def report(chunk: Chunk, frame: int) -> None:
+        now = time.monotonic()
+        if now - done["lock_checked"] >= LOCK_CHECK_S:
+            done["lock_checked"] = now
+            lock = _lock_problem(job, strict=False)
+            if lock is not None:  # the client has stopped, or the folder was taken over: write no more
+                raise ShowrenderError(f"{job.opts.out}: unit {task.index + 1} stopped on {os.uname().nodename}: "
+                                      f"{lock} (the render that began it has ended or lost the folder); every "
+                                      "file already written is complete")
         done["images"] += 1
         done["frames"] += chunk.stop - chunk.start if chunk.still else 1
         worker.log_event(TOPIC, {"job": job.token, "unit": task.index, "images": done["images"],

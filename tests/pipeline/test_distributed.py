@@ -391,6 +391,42 @@ def test_a_late_worker_checks_itself_before_its_first_unit(project, tmp_path, mo
         assert "another show file" in unit_error(replace(now, show_stamp=("x", 0, 0)))
 
 
+def test_a_unit_stops_once_its_renders_lock_is_gone(project, tmp_path, monkeypatch):
+    """Dask cannot stop a running task: after the client stopped (an error, Ctrl-C) and let go
+    of the folder, a worker went on writing its unit into it, beside the next render there.
+    A worker now looks at the lock while it renders and stops at the next image once it is
+    not its render's: one line, the files before it whole, no temp and no segment."""
+    from showrender.pipeline import distributed as dist
+    from showrender.pipeline.render_lock import RenderLock
+    from showrender.pipeline.show_render import Movie, Renderer, plan_chunks, plan_units, prepare
+
+    out = tmp_path / "o"
+    opts = RenderOptions(out=out)
+    prep = prepare(read_show(project), opts)
+    unit = plan_units(plan_chunks(prep, opts)[0])[1]                 # 8 fade frames
+    events = []
+
+    class Worker:
+        def log_event(self, topic, msg):
+            events.append(msg)
+            if len(events) == 2:
+                (out / "render.lock").unlink()                     # the client has let go of the folder
+
+    monkeypatch.setattr(distributed, "get_worker", lambda: Worker())
+    monkeypatch.setattr(dist, "LOCK_CHECK_S", 0.0)
+    monkeypatch.setattr(dist, "_CHECKED", set())
+    with RenderLock(out, None, echo=lambda s: None):
+        movie = Movie(prep, out, "h264", 18, caption=False)
+        job = dist.make_job(prep, Renderer(prep, out, opts), movie, opts, False)
+        result = dist.run_unit(dist.UnitTask(job, 1, (unit[0].start, unit[-1].stop)))
+    assert result.error is not None and "\n" not in result.error, result.error
+    assert "unit 2 stopped" in result.error and "render.lock is missing" in result.error
+    written = sorted((out / "frames").glob("*.exr"))
+    # the images reported, and at most the writer's 2 in flight as the check raised: not the unit's 8
+    assert len(events) == 2 and 2 <= len(written) <= 4 < unit[0].stop - unit[0].start
+    assert not list(out.rglob(".*tmp*")) and not list(out.rglob("*.mp4"))
+
+
 def test_a_workers_full_disk_is_one_line_naming_the_worker(project, tmp_path, monkeypatch):
     """A storage error on a worker (a full disk, a read-only or unwritable folder there) ends
     the render with one line naming the file and the worker, as in one process; it used to
