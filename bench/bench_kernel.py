@@ -21,7 +21,7 @@ ceiling maps each 44 MB output anew.
 subprocess with ``PYTHONPATH=DIR``.
 
     python bench/bench_kernel.py --fused-only [--threads 1]   # the surface rows and the fused fog rows only
-    python bench/bench_kernel.py --fog-shadows [--compiled]   # the fog term with and without distance maps
+    python bench/bench_kernel.py --fog-shadows [--compiled | --fused-only]   # the fog term with and without maps
     python bench/bench_kernel.py --surface [--threads 1]      # the surface term alone: eager, fused, naive
 
 The surface rows time ``relight`` without fog: "eager" with the fused surface kernel
@@ -256,8 +256,9 @@ def fog_shadow_cost(args) -> None:
 
     Every light gets a 2048x1024 map (float16, as venues load them) of the floor and a
     truss (a 10 m x 0.4 m box 1.5 m under the lights), so many fog samples are shadowed.
-    The fog term is the fog render minus the surface-only render; both are timed as the
-    best of ``--repeat``, wall and CPU seconds.
+    The fog term is the fog render minus the surface-only render, wall and CPU seconds, each row
+    the best of ``--repeat`` rounds that run every row in turn. ``--fused-only``: only the fused
+    kernel's rows (a short run, for more rounds).
     """
     from synthetic import box_distance_map
 
@@ -281,26 +282,38 @@ def fog_shadow_cost(args) -> None:
                           img(scene["jitter"], scene["jitter"].shape[1]), shadow_maps=[m.to(dev) for m in maps])
     light_frames = args.lights * args.looks
 
-    def best(fn):
-        fn()  # warm-up
-        wall = cpu = math.inf
+    def interleaved(fns: dict) -> dict:
+        """Best of ``--repeat`` rounds, each running every row once in turn (after a warm-up of each):
+        so every row sees the same moments of the machine's load and speed, which drift by more
+        than the difference measured between rows run one after the other."""
+        for name, fn in fns.items():
+            c0 = time.process_time()
+            fn()  # warm-up (and the first use's bound tables and ray runs)
+            first[name] = time.process_time() - c0
+        found = {name: (math.inf, math.inf) for name in fns}
         for _ in range(args.repeat):
-            w0, c0 = time.perf_counter(), time.process_time()
-            fn()
-            if torch.cuda.is_available():
-                torch.cuda.synchronize()
-            wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - c0)
-        return wall, cpu
+            for name, fn in fns.items():
+                w0, c0 = time.perf_counter(), time.process_time()
+                fn()
+                if torch.cuda.is_available():
+                    torch.cuda.synchronize()
+                wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+                found[name] = (min(found[name][0], wall), min(found[name][1], cpu))
+        return found
 
-    rows = {}
+    first = {}  # CPU seconds of each row's first run
     with torch.inference_mode():
-        surface = best(lambda: relight(st, bp, None, steps=args.steps))
-        rows["without maps"] = best(lambda: relight(st, bp, fog, steps=args.steps))
-        rows["with maps"] = best(lambda: relight(shadowed, bp, fog, steps=args.steps))
-        if args.compiled:  # the march through torch.compile, as a show render of 500+ images runs it
-            rows["without maps, compiled"] = best(lambda: relight(st, bp, fog, steps=args.steps, compiled=True))
-            rows["with maps, compiled"] = best(lambda: relight(shadowed, bp, fog, steps=args.steps, compiled=True))
-        a, b = relight(st, bp, fog, steps=args.steps), relight(shadowed, bp, fog, steps=args.steps)
+        fns = {"surface": lambda: relight(st, bp, None, steps=args.steps)}
+        if not args.fused_only:  # the eager torch march (the reference), some seconds a row
+            fns["without maps"] = lambda: relight(st, bp, fog, steps=args.steps)
+            fns["with maps"] = lambda: relight(shadowed, bp, fog, steps=args.steps)
+        if args.compiled or args.fused_only:  # the march through the fused C++ kernel, as a show render of 500+ images runs it
+            fns["without maps, compiled"] = lambda: relight(st, bp, fog, steps=args.steps, compiled=True)
+            fns["with maps, compiled"] = lambda: relight(shadowed, bp, fog, steps=args.steps, compiled=True)
+        rows = interleaved(fns)
+        surface = rows.pop("surface")
+        a = relight(st, bp, fog, steps=args.steps, compiled=args.fused_only)
+        b = relight(shadowed, bp, fog, steps=args.steps, compiled=args.fused_only)
     print(f"# {args.width}x{args.height}, {args.lights} lights x {args.looks} looks, fog {args.steps} steps, "
           f"1 thread, torch {torch.__version__}; the maps take {100 * (1 - float(b.sum() / a.sum())):.1f} % "
           f"of the light away; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
@@ -314,6 +327,10 @@ def fog_shadow_cost(args) -> None:
             ratio_wall = (mapped[0] - surface[0]) / (plain[0] - surface[0])
             ratio_cpu = (mapped[1] - surface[1]) / (plain[1] - surface[1])
             print(f"with / without maps{suffix}: {ratio_wall:.2f}x wall, {ratio_cpu:.2f}x cpu (target <= 1.3x)")
+    if "with maps, compiled" in first:  # once per fixture position and camera: tables and ray runs
+        made = first["with maps, compiled"] - rows["with maps, compiled"][1]
+        print(f"first frame with maps, compiled: {made:.1f} CPU s more (bound tables and ray runs of "
+              f"{args.lights} lights, {made / args.lights:.2f} s a light)")
 
 
 def main():
@@ -328,7 +345,8 @@ def main():
     ap.add_argument("--threads", type=int, default=2, help="torch threads (the fused kernel uses as many)")
     ap.add_argument("--skip-naive", action="store_true")
     ap.add_argument("--fused-only", action="store_true",
-                    help="only the eager surface and the fused fog rows (a short run; implies --skip-naive)")
+                    help="only the eager surface and the fused fog rows (a short run; implies --skip-naive; "
+                         "with --fog-shadows: only the fused kernel's rows)")
     ap.add_argument("--malloc", choices=("render", "glibc"), default="render",
                     help="render: keep freed blocks for reuse as every render process does "
                          "(show_render.keep_freed_memory); glibc: the C library's own tuning")

@@ -10,13 +10,15 @@ cross the beam gathered into one array per quantity, then the K jittered
 steps one after the other with those rays side by side in the lanes (the
 gobo's bilinear and the distance map's 2x2 lookups as gathers), scaled and
 added straight into the image. Open beams skip the gobo, lights without a
-map the lookup, grey gobos fetch one channel (six template variants). A
-light's map comes with a bound table made here on first use (kernel/shadow.py
-"Bounds"): one division finds a sample's cube cell, whose minimum and maximum
-settle most samples as exactly lit or exactly shadowed, so only those near a
-shadow's edge pay for the filter's atan2, acos and four texels. Before the
-table, the ray runs (kernel/shadow.py "Ray runs", made here once per fixture
-position and camera) settle most samples with a few compares and no lookup.
+map the lookup, grey gobos fetch one channel (six template variants). For a
+light with a map, how lit each sample is comes first, for all of an item's
+steps (``shadow_factors``), and the march weighs each sample by it: the ray
+runs (kernel/shadow.py "Ray runs", made here once per fixture position and
+camera) settle most samples with a few compares and no lookup; the others,
+in one list, go to the bound table made here on first use (kernel/shadow.py
+"Bounds": one division finds a sample's cube cell, whose minimum and maximum
+settle many as exactly lit or exactly shadowed), and only those left pay for
+the filter's atan2, acos and four texels.
 
 The transcendental functions (acos, atan2, exp) are branch-free polynomials
 written here (Cephes' single-precision ones, errors of a few 1e-7), so that
@@ -364,17 +366,22 @@ inline int ball_state(const MinPyramid& low, const MinPyramid& high, double cx, 
 struct Runs { float v[6]; };
 constexpr int kRunValues = 6;
 
-// A light with a map but no runs: every block's are these (none), so the same code reads them.
-constexpr float kNoRunsValues[16 * 6] = {
-#define SR_NONE 3e38f, -3e38f, 3e38f, -3e38f, 3e38f, -3e38f
-    SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE,
-    SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE, SR_NONE};
-#undef SR_NONE
-const float* const kNoRuns = kNoRunsValues;
+// Pixels a side of a run block in the 16 x 16 tiles relight makes (a tile of another size is one
+// block), and of the blocks walked first, whose runs each of their four blocks starts from;
+// blocks a tile.
+constexpr int kRunSide = 2, kOuterSide = 2 * kRunSide;
+constexpr int kTileBlocks = (16 / kRunSide) * (16 / kRunSide);
 
-// Pixels a side of a run block: 4 in the 16 x 16 tiles relight makes, else the whole tile.
+// A light with a map but no runs: every block's are these (none), so the same code reads them.
+struct NoRuns {
+    float v[kTileBlocks * kRunValues];
+    NoRuns() { for (int k = 0; k < kTileBlocks * kRunValues; ++k) v[k] = k % 2 ? -3e38f : 3e38f; }
+};
+const NoRuns kNoRuns;
+
+// Pixels a side of a run block: kRunSide in the 16 x 16 tiles relight makes, else the whole tile.
 inline int run_block(int64_t size) {
-    return size == 256 ? 4 : static_cast<int>(std::lround(std::sqrt(static_cast<double>(size))));
+    return size == 256 ? kRunSide : static_cast<int>(std::lround(std::sqrt(static_cast<double>(size))));
 }
 
 // The runs of the rays of one group: directions within `alpha` radians of the unit `axis`, `o`
@@ -382,9 +389,11 @@ inline int run_block(int64_t size) {
 // o + s_m axis of radius (s1 - s0) / 2 + 2 s1 sin(alpha / 2); the walk from 0 to `end` proves
 // each piece lit or shadowed, doubling the piece after a proof and halving it after a failure
 // down to `shortest`, then steps over what it cannot prove; the two longest lit runs and the
-// longest shadowed one are kept (ends rounded inwards to float).
+// longest shadowed one are kept (ends rounded inwards to float). `known`: the runs of a group
+// that holds this one's rays (or null), true of these rays too, so the walk crosses them at
+// once and spends its proofs where that group's walk failed.
 inline Runs ray_runs(const MinPyramid& low, const MinPyramid& high, const double* o, const double* axis,
-                     double alpha, double end, double piece, double shortest) {
+                     double alpha, double end, double piece, double shortest, const Runs* known) {
     const double spread = 2.0 * std::sin(0.5 * alpha), onorm = std::sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);
     // Two lit runs and one shadowed, the widest seen from the light: a beam's K samples lie in
     // the piece of the ray inside its cone, so a run's share of them goes with its angle.
@@ -409,6 +418,21 @@ inline Runs ray_runs(const MinPyramid& low, const MinPyramid& high, const double
     double s = 0, run = 0, step = shortest;
     int state = -1;  // the run being walked: its state and where it began
     while (s < end) {
+        if (known != nullptr) {  // inside a run of the enclosing block: its state to the run's end
+            int was = -1;
+            double until = s;
+            for (int q = 0; q < 3; ++q)
+                if (known->v[2 * q] <= s && s < known->v[2 * q + 1]) { was = q == 1 ? 0 : 1; until = known->v[2 * q + 1]; }
+            if (was >= 0) {
+                if (was != state) {
+                    if (state >= 0) keep(state, run, s);
+                    state = was; run = s;
+                }
+                s = std::min(until, end);
+                piece = step = shortest;  // what follows is where the enclosing block's walk failed
+                continue;
+            }
+        }
         const double s1 = std::min(s + piece, end), mid = 0.5 * (s + s1);
         const double rho = 0.5 * (s1 - s) + s1 * spread;
         // the march's float32 sample position and distance: within some ulps of |o| + s
@@ -444,42 +468,48 @@ inline Runs ray_runs(const MinPyramid& low, const MinPyramid& high, const double
 
 // The runs (tiles, blocks, 6) float of the rays of the listed tiles, per block of run_block(size)
 // pixels a side (a tile's pixels row-major; not 256 pixels: one block, the whole tile, which must
-// then be square). The other tiles' values are not written.
+// then be square). In a tile of 256, each block of kOuterSide pixels a side is walked first, then
+// its four blocks from its runs (a quarter of the cone's width each: the shadows' edges they leave
+// unsettled half as wide, for about three times the walk of the outer blocks alone). The other
+// tiles' values are not written.
 template <typename Texel>
 void lit_runs(const Texel* t, int rows, const float* light, const float* camera, int64_t size,
               const int64_t* tile_list, int64_t count, const float* view, const float* t_max, float* out,
               int threads) {
     const MinPyramid low(t, rows, threads, false), high(t, rows, threads, true);
-    const int block = run_block(size), side = size == 256 ? 16 : block, blocks = side / block;
+    const bool tiled = size == 256;
+    const int side = tiled ? 16 : run_block(size), outer = tiled ? kOuterSide : side, outers = side / outer;
+    const int inner = tiled ? kRunSide : side, per_outer = outer / inner, blocks = side / inner;
     const double o[3] = {static_cast<double>(camera[0]) - light[0], static_cast<double>(camera[1]) - light[1],
                          static_cast<double>(camera[2]) - light[2]};
     #pragma omp parallel num_threads(threads)
     {
-    std::vector<double> unit(3 * static_cast<size_t>(block) * block);  // the block's ray directions
+    std::vector<double> unit(3 * static_cast<size_t>(outer) * outer);  // a block's ray directions
     #pragma omp for schedule(dynamic, 4)
-    for (int64_t job = 0; job < count * blocks * blocks; ++job) {
-        const int64_t tile = tile_list[job / (blocks * blocks)];
-        const int cell = static_cast<int>(job % (blocks * blocks)), by = cell / blocks, bx = cell % blocks;
+    for (int64_t job = 0; job < count * outers * outers; ++job) {
+        const int64_t tile = tile_list[job / (outers * outers)];
+        const int cell = static_cast<int>(job % (outers * outers)), oy = cell / outers, ox = cell % outers;
         const float* v = view + tile * size * 3;
         const float* tm = t_max + tile * size;
-        float* dst = out + (tile * blocks * blocks + cell) * kRunValues;
-        double axis[3] = {0, 0, 0}, end = 0;
-        double (*dirs)[3] = reinterpret_cast<double (*)[3]>(unit.data());
-        int real = 0;
-        for (int y = by * block; y < (by + 1) * block; ++y)
-            for (int x = bx * block; x < (bx + 1) * block; ++x) {
-                const int p = y * side + x;
-                const double vx = v[3 * p], vy = v[3 * p + 1], vz = v[3 * p + 2];
-                const double len = std::sqrt(vx * vx + vy * vy + vz * vz);
-                if (!(len > 0.5) || !(tm[p] > 0)) continue;  // padding: no ray
-                dirs[real][0] = vx / len; dirs[real][1] = vy / len; dirs[real][2] = vz / len;
-                for (int k = 0; k < 3; ++k) axis[k] += dirs[real][k];
-                end = std::max(end, static_cast<double>(tm[p]));
-                ++real;
-            }
-        Runs runs;
-        for (int k = 0; k < kRunValues; ++k) runs.v[k] = k % 2 ? -3e38f : 3e38f;  // none
-        if (real > 0) {
+        // The runs of the rays of pixels [x0, x0 + n) x [y0, y0 + n), from `known` (or null).
+        auto walk = [&](int x0, int y0, int n, const Runs* known) {
+            double axis[3] = {0, 0, 0}, end = 0;
+            double (*dirs)[3] = reinterpret_cast<double (*)[3]>(unit.data());
+            int real = 0;
+            for (int y = y0; y < y0 + n; ++y)
+                for (int x = x0; x < x0 + n; ++x) {
+                    const int p = y * side + x;
+                    const double vx = v[3 * p], vy = v[3 * p + 1], vz = v[3 * p + 2];
+                    const double len = std::sqrt(vx * vx + vy * vy + vz * vz);
+                    if (!(len > 0.5) || !(tm[p] > 0)) continue;  // padding: no ray
+                    dirs[real][0] = vx / len; dirs[real][1] = vy / len; dirs[real][2] = vz / len;
+                    for (int k = 0; k < 3; ++k) axis[k] += dirs[real][k];
+                    end = std::max(end, static_cast<double>(tm[p]));
+                    ++real;
+                }
+            Runs runs;
+            for (int k = 0; k < kRunValues; ++k) runs.v[k] = k % 2 ? -3e38f : 3e38f;  // none
+            if (real == 0) return runs;
             const double alen = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
             for (int k = 0; k < 3; ++k) axis[k] /= alen;
             double cos_min = 1.0;  // the block's cone: the widest ray from its mean axis
@@ -487,9 +517,15 @@ void lit_runs(const Texel* t, int rows, const float* light, const float* camera,
                 cos_min = std::min(cos_min, dirs[q][0] * axis[0] + dirs[q][1] * axis[1] + dirs[q][2] * axis[2]);
             // and a little more: the march's rays are float32 directions, not exactly unit
             const double alpha = std::acos(std::max(std::min(cos_min, 1.0), -1.0)) + 1e-6;
-            runs = ray_runs(low, high, o, axis, alpha, end * (1 + 1e-6) + 1e-6, 0.25, 0.05);
+            return ray_runs(low, high, o, axis, alpha, end * (1 + 1e-6) + 1e-6, 0.25, 0.005, known);
+        };
+        const Runs first = walk(ox * outer, oy * outer, outer, nullptr);
+        for (int q = 0; q < per_outer * per_outer; ++q) {
+            const int by = oy * per_outer + q / per_outer, bx = ox * per_outer + q % per_outer;
+            const Runs runs = per_outer == 1 ? first : walk(bx * inner, by * inner, inner, &first);
+            float* dst = out + (tile * blocks * blocks + by * blocks + bx) * kRunValues;
+            for (int k = 0; k < kRunValues; ++k) dst[k] = runs.v[k];
         }
-        for (int k = 0; k < kRunValues; ++k) dst[k] = runs.v[k];
     }
     }
 }
@@ -555,11 +591,16 @@ struct Rays {
     std::vector<float> jitter;  // (steps, kRow)
 };
 
-// A shadowed march's per-step arrays, one per ray: the weight, how lit (1, 0; -1: to filter),
-// the sample's distance along the ray, the bias's limit; the rays left to the filter.
+// A shadowed march's arrays, (steps, kRow) like the jitter: how lit each sample is (1, 0; -1
+// while not known), then the list of the samples the runs did not settle (k kRow + ray), what the
+// bound table says of each, and the list of those left to the filter (entries of the first) with
+// the filter's answers; each list with room for its padding.
 struct Shadowed {
-    float w[kRow], lit[kRow], s[kRow], limit[kRow], filtered[kRow], table[kRow];
-    int open[kRow], ask[kRow];
+    std::vector<float> lit, table, filtered;
+    std::vector<int> ask, open;
+    explicit Shadowed(int steps)
+        : lit(static_cast<size_t>(steps) * kRow), table(lit.size() + 8), filtered(lit.size() + 8),
+          ask(lit.size() + 8), open(lit.size() + 8) {}
 };
 
 // What every sample of an item's march reads: its beam and fog (copied into the march's
@@ -636,10 +677,12 @@ SR_INLINE float filtered_lit(const Texel* __restrict texels, int rows, float wx,
     return top + (bottom - top) * ey;
 }
 
-// fog.march_fog for the item's `count` rays of a light without a map: the steps one after
-// the other, the rays side by side in the vector lanes; the sums times the step into rays.a*.
-template <int GOBO, typename Texel>
-void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
+// fog.march_fog for the item's `count` rays: the steps one after the other, the rays side by side
+// in the vector lanes; the sums times the step into rays.a*. A light with a map (MAPPED) weighs
+// each sample by how lit it is, lit (steps, kRow): times 1.0 (exact) where it is lit, so a map
+// that hits nothing gives march_rays' sums bit for bit.
+template <int GOBO, bool MAPPED, typename Texel>
+void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps, const float* __restrict lit) {
     const Beam c{it.fx, it.fy, it.fz, it.h, it.ramp, it.tan_h, it.hg_a, it.hg_b, it.hg_num, it.sigma_t};
     const float* __restrict gobo = it.gobo;
     const int gs = it.gsize, stride = GOBO == 1 ? 1 : it.channels;
@@ -651,12 +694,13 @@ void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
     for (int i = 0; i < count; ++i) { o0[i] = 0.0f; o1[i] = 0.0f; o2[i] = 0.0f; }
     for (int k = 0; k < steps; ++k) {
         const float* __restrict jk = rays.jitter.data() + k * kRow;
+        const float* __restrict lk = MAPPED ? lit + k * kRow : nullptr;
         #pragma omp simd
         for (int i = 0; i < count; ++i) {
             const float s = ta_[i] + (static_cast<float>(k) + jk[i]) * dt_[i];
             float z, r, inv_r;
             const float w = sample_weight(c, s, b_[i], perp2_[i], dz_[i], z, r, inv_r);
-            add_sample<GOBO>(w, s, z, dx_[i], dy_[i], c, gobo, gs, stride, o0[i], o1[i], o2[i]);
+            add_sample<GOBO>(MAPPED ? w * lk[i] : w, s, z, dx_[i], dy_[i], c, gobo, gs, stride, o0[i], o1[i], o2[i]);
         }
     }
     for (int i = 0; i < count; ++i) {  // the sums times the step (march_fog's length / steps)
@@ -666,124 +710,110 @@ void march_rays(const Item<Texel>& it, Rays& rays, int count, int steps) {
     }
 }
 
-// The same for a light with a map. Each step in passes over the rays: (1) the weights, and
-// whether the sample lies in one of its ray block's runs (shadow.py "Ray runs": made once per
-// fixture position, they say for most samples that the filter would answer exactly 1 or 0, with
-// a few compares); (2) for the samples outside them, gathered into a short list, the bound-table cell
-// (shadow.py "Bounds": one division), which settles most of the rest as exactly 1 or 0; (3) the
-// filter (an atan2, an acos and four texels) for the samples neither could settle, gathered
-// into a shorter list; (4) the gobo and the sums.
+// How lit each sample of a light with a map is, before its march (march_rays<..., true>): (1) for
+// every sample, 1 or 0 where its ray block's runs settle it (shadow.py "Ray runs": made once per
+// fixture position, they say for most samples that the filter would answer exactly 1 or 0, with a
+// few compares); (2) for the others, gathered into one list of all steps, the bound-table cell
+// (shadow.py "Bounds": one division), which settles most of them as exactly 1 or 0; (3) the filter
+// (an atan2, an acos and four texels) for the samples neither could settle, gathered into a
+// shorter list. Each sample's answer is the filter's wherever it was settled (the runs and the
+// table claim only what the filter would give), so they change no bit of the march.
 constexpr int kVector = 8;  // float lanes of a 256-bit vector
 
-// The indices of the negative values among values[0, count) into list, in order, padded to
-// whole vectors with the last one repeated (the padding's results are written twice, the same);
-// returns how many there are, unpadded. Whole vectors: a sample is settled or filtered by the
-// same instructions wherever it falls in the list (a loop's scalar tail divides exactly, its
-// vector body by a reciprocal), so the lists change no bit of the result.
-SR_INLINE int negative_lanes(const float* __restrict values, int count, int* __restrict list) {
-    int n = 0;
+// The indices base + i of the negative values among values[0, count), appended to list at n, in
+// order; returns the new length.
+SR_INLINE int append_negative(const float* __restrict values, int count, int base, int* __restrict list, int n) {
 #if defined(__AVX__)
     for (int g = 0; g < count; g += kVector) {  // the sign bits of a vector at once
         unsigned m = static_cast<unsigned>(_mm256_movemask_ps(_mm256_loadu_ps(values + g)));
         if (count - g < kVector) m &= (1u << (count - g)) - 1u;
-        for (; m; m &= m - 1) list[n++] = g + __builtin_ctz(m);
+        for (; m; m &= m - 1) list[n++] = base + g + __builtin_ctz(m);
     }
 #else
     for (int i = 0; i < count; ++i) {  // branch-free
-        list[n] = i;
+        list[n] = base + i;
         n += values[i] < 0 ? 1 : 0;
     }
 #endif
-    const int padded = (n + kVector - 1) / kVector * kVector;
-    for (int q = n; q < padded; ++q) list[q] = list[n - 1];
     return n;
 }
 
-template <int GOBO, typename Texel>
-void march_rays_shadowed(const Item<Texel>& it, Rays& rays, Shadowed& sh, int count, int steps) {
-    const Beam c{it.fx, it.fy, it.fz, it.h, it.ramp, it.tan_h, it.hg_a, it.hg_b, it.hg_num, it.sigma_t};
+// A list of n entries padded to whole vectors with its last one repeated (the padding's results are
+// computed twice, the same, and not read). Whole vectors: a sample is settled or filtered by the
+// same instructions wherever it falls in the list (a loop's scalar tail divides exactly, its vector
+// body by a reciprocal), so the lists change no bit of the result.
+SR_INLINE int pad_list(int* __restrict list, int n) {
+    const int padded = (n + kVector - 1) / kVector * kVector;
+    for (int q = n; q < padded; ++q) list[q] = list[n - 1];
+    return padded;
+}
+
+template <typename Texel>
+void shadow_factors(const Item<Texel>& it, const Rays& rays, Shadowed& sh, int count, int steps) {
     const float ox = it.ox, oy = it.oy, oz = it.oz;
-    const float* __restrict gobo = it.gobo;
     const Texel* __restrict texels = it.texels;
     const float* __restrict bounds = it.bounds;
-    const int gs = it.gsize, stride = GOBO == 1 ? 1 : it.channels, rows = it.rows, cells = it.cells;
+    const int rows = it.rows, cells = it.cells;
     const float* __restrict ta_ = rays.ta; const float* __restrict dt_ = rays.dt;
     const float* __restrict b_ = rays.b; const float* __restrict perp2_ = rays.perp2;
-    const float* __restrict dx_ = rays.dx; const float* __restrict dy_ = rays.dy;
-    const float* __restrict dz_ = rays.dz; const float* __restrict vx_ = rays.vx;
-    const float* __restrict vy_ = rays.vy; const float* __restrict vz_ = rays.vz;
-    float* __restrict o0 = rays.a0; float* __restrict o1 = rays.a1; float* __restrict o2 = rays.a2;
-    float* __restrict w_ = sh.w; float* __restrict lit_ = sh.lit;
-    float* __restrict s_ = sh.s; float* __restrict lim_ = sh.limit;
+    const float* __restrict vx_ = rays.vx; const float* __restrict vy_ = rays.vy; const float* __restrict vz_ = rays.vz;
+    const float* __restrict jt_ = rays.jitter.data();
     const float* __restrict l0_ = rays.lit0; const float* __restrict l0e_ = rays.lit0_end;
     const float* __restrict l1_ = rays.lit1; const float* __restrict l1e_ = rays.lit1_end;
     const float* __restrict d_ = rays.dark; const float* __restrict de_ = rays.dark_end;
-    int* __restrict open_ = sh.open;
-    int* __restrict ask_ = sh.ask;
-    for (int i = 0; i < count; ++i) { o0[i] = 0.0f; o1[i] = 0.0f; o2[i] = 0.0f; }
-    for (int k = 0; k < steps; ++k) {
-        const float* __restrict jk = rays.jitter.data() + k * kRow;
-        // (1) lit (1) or shadowed (0) for sure, or -2: the table decides. Whole vectors in the
-        // vector lanes, the rest one at a time, as a loop's scalar tail: so each sample's weight
-        // is rounded as it was before the runs (whose compares alone would let gcc vectorise the
-        // tail with 128-bit vectors, whose reciprocals round differently).
-        auto classify = [&](int i) SR_INLINE_LAMBDA {
-            const float s = ta_[i] + (static_cast<float>(k) + jk[i]) * dt_[i];
-            float z, r, inv_r;
-            w_[i] = sample_weight(c, s, b_[i], perp2_[i], dz_[i], z, r, inv_r);
+    float* __restrict lit_ = sh.lit.data();
+    float* __restrict t_ = sh.table.data(); float* __restrict f_ = sh.filtered.data();
+    int* __restrict ask_ = sh.ask.data(); int* __restrict open_ = sh.open.data();
+    // (1) the runs, a ray's six values read once for its steps
+    #pragma omp simd
+    for (int i = 0; i < count; ++i) {
+        const float l0 = l0_[i], l0e = l0e_[i], l1 = l1_[i], l1e = l1e_[i], d = d_[i], de = de_[i];
+        const float ta = ta_[i], dt = dt_[i];
+        for (int k = 0; k < steps; ++k) {
+            const float s = ta + (static_cast<float>(k) + jt_[k * kRow + i]) * dt;  // march_rays' sample
             // bitwise, not short-circuit: a branch in the loop would keep it scalar
-            const bool lit = ((s >= l0_[i]) & (s <= l0e_[i])) | ((s >= l1_[i]) & (s <= l1e_[i]));
-            const bool dark = (s >= d_[i]) & (s <= de_[i]);
-            lit_[i] = lit ? 1.0f : (dark ? 0.0f : -2.0f);
-            s_[i] = s; lim_[i] = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
-        };
-        const int whole = count / kVector * kVector;
-        #pragma omp simd
-        for (int i = 0; i < whole; ++i) classify(i);
-        for (int q = 0; q < kVector - 1; ++q) {  // an early exit: gcc 12 keeps this loop scalar
-            if (whole + q >= count) break;
-            classify(whole + q);
-        }
-        // (2) the samples outside the runs: the bound table says 1, 0, or -1 (the filter decides)
-        const int asked = negative_lanes(lit_, count, ask_);
-        float* __restrict t_ = sh.table;
-        for (int g = 0; g < asked; g += kVector) {  // whole vectors (the list's last entry repeated)
-            #pragma omp simd
-            for (int j = g; j < g + kVector; ++j) {
-                const int i = ask_[j];
-                const float s = s_[i], limit = lim_[i];
-                const float wx = ox + s * vx_[i], wy = oy + s * vy_[i], wz = oz + s * vz_[i];
-                const int cell = cube_cell(wx, wy, wz, cells);
-                const float lo = bounds[2 * cell], hi = bounds[2 * cell + 1];
-                const bool seen = std::max(std::max(std::fabs(wx), std::fabs(wy)), std::fabs(wz)) > 0;
-                t_[j] = !seen ? -1.0f : (limit <= lo ? 1.0f : (limit > hi ? 0.0f : -1.0f));
-            }
-        }
-        for (int q = 0; q < asked; ++q) lit_[ask_[q]] = t_[q];
-        const int listed = negative_lanes(lit_, count, open_);  // (3) the samples left to the filter
-        float* __restrict f_ = sh.filtered;
-        for (int g = 0; g < listed; g += kVector) {  // a vector at a time: no scalar tail
-            #pragma omp simd
-            for (int j = g; j < g + kVector; ++j) {
-                const int i = open_[j];
-                const float s = s_[i];
-                const float r = std::sqrt(std::max(perp2_[i] + (s + b_[i]) * (s + b_[i]), kMinDistance * kMinDistance));
-                f_[j] = filtered_lit(texels, rows, ox + s * vx_[i], oy + s * vy_[i], oz + s * vz_[i], 1.0f / r, lim_[i]);
-            }
-        }
-        for (int q = 0; q < listed; ++q) lit_[open_[q]] = f_[q];
-        #pragma omp simd
-        for (int i = 0; i < count; ++i) {  // (4) the gobo and the sums
-            const float s = s_[i];
-            const float z = c.fz + s * dz_[i];
-            add_sample<GOBO>(w_[i] * lit_[i], s, z, dx_[i], dy_[i], c, gobo, gs, stride, o0[i], o1[i], o2[i]);
+            const bool lit = ((s >= l0) & (s <= l0e)) | ((s >= l1) & (s <= l1e));
+            const bool dark = (s >= d) & (s <= de);
+            lit_[k * kRow + i] = lit ? 1.0f : (dark ? 0.0f : -1.0f);
         }
     }
-    for (int i = 0; i < count; ++i) {  // the sums times the step (march_fog's length / steps)
-        o0[i] *= dt_[i];
-        o1[i] = GOBO == 3 ? o1[i] * dt_[i] : o0[i];  // open and grey: one channel, three times
-        o2[i] = GOBO == 3 ? o2[i] * dt_[i] : o0[i];
+    int asked = 0;  // entries k kRow + i
+    for (int k = 0; k < steps; ++k) asked = append_negative(lit_ + k * kRow, count, k * kRow, ask_, asked);
+    if (asked == 0) return;
+    const int asked_padded = pad_list(ask_, asked);
+    // A listed sample: its distance along the ray, direction from the light and the bias's limit.
+    auto where = [&](int e, float& wx, float& wy, float& wz, float& r, float& limit) SR_INLINE_LAMBDA {
+        const int k = e / kRow, i = e - k * kRow;
+        const float s = ta_[i] + (static_cast<float>(k) + jt_[e]) * dt_[i];
+        r = std::sqrt(std::max(perp2_[i] + (s + b_[i]) * (s + b_[i]), kMinDistance * kMinDistance));
+        limit = r * (1.0f - FOG_BIAS_REL) - FOG_BIAS_M;
+        wx = ox + s * vx_[i]; wy = oy + s * vy_[i]; wz = oz + s * vz_[i];
+    };
+    // (2) the bound table: 1, 0, or -1 (the filter decides)
+    for (int g = 0; g < asked_padded; g += kVector) {
+        #pragma omp simd
+        for (int j = g; j < g + kVector; ++j) {
+            float wx, wy, wz, r, limit;
+            where(ask_[j], wx, wy, wz, r, limit);
+            const int cell = cube_cell(wx, wy, wz, cells);
+            const float lo = bounds[2 * cell], hi = bounds[2 * cell + 1];
+            const bool seen = std::max(std::max(std::fabs(wx), std::fabs(wy)), std::fabs(wz)) > 0;
+            t_[j] = !seen ? -1.0f : (limit <= lo ? 1.0f : (limit > hi ? 0.0f : -1.0f));
+        }
     }
+    // (3) the filter, for the entries of the list the table left
+    const int listed = append_negative(t_, asked, 0, open_, 0);
+    const int listed_padded = listed ? pad_list(open_, listed) : 0;
+    for (int g = 0; g < listed_padded; g += kVector) {
+        #pragma omp simd
+        for (int m = g; m < g + kVector; ++m) {
+            float wx, wy, wz, r, limit;
+            where(ask_[open_[m]], wx, wy, wz, r, limit);
+            f_[m] = filtered_lit(texels, rows, wx, wy, wz, 1.0f / r, limit);
+        }
+    }
+    for (int m = 0; m < listed; ++m) t_[open_[m]] = f_[m];
+    for (int j = 0; j < asked; ++j) lit_[ask_[j]] = t_[j];
 }
 
 }  // namespace
@@ -812,8 +842,7 @@ void fog_items_raw(
     #pragma omp parallel num_threads(threads)
     {
     Rays rays;
-    std::vector<Shadowed> shadow_arrays(1);  // on the heap: 36 KB more than an OpenMP thread's stack may hold
-    Shadowed& shadowed = shadow_arrays[0];
+    Shadowed shadowed(static_cast<int>(steps));
     rays.jitter.assign(static_cast<size_t>(steps) * kRow, 0.0f);
     float ta_all[kMaxTile], tb_all[kMaxTile];
     #pragma omp for schedule(dynamic, 4)
@@ -840,9 +869,9 @@ void fog_items_raw(
         it.texels = it.rows > 0 ? texels + map_offset[l] : nullptr;
         it.bounds = it.rows > 0 ? bounds + bound_offset[l] : nullptr;
         it.cells = 2 * std::max(1, it.rows / BOUND_CELL_ROWS);  // shadow.bound_cells
-        // its ray runs: 16 blocks of 4 x 4 pixels a tile of 256 (lit_runs), else one; none: the sentinel
+        // its ray runs: kTileBlocks blocks a tile of 256 (lit_runs), else one; none: the sentinel
         it.runs = it.rows > 0 && runs != nullptr && runs_offset[l] >= 0
-                  ? runs + runs_offset[l] + t * (size == 256 ? 16 : 1) * kRunValues : kNoRuns;
+                  ? runs + runs_offset[l] + t * (size == 256 ? kTileBlocks : 1) * kRunValues : kNoRuns.v;
         const float cos_h = ch[nl];
         // Pass 1: the cone interval of every ray of the tile, side by side in the vector lanes.
         const int64_t first = t * size;
@@ -876,7 +905,7 @@ void fog_items_raw(
             const float* jk = jt + (first + p) * kmax;
             for (int64_t k = 0; k < steps; ++k) rays.jitter[k * kRow + count] = jk[k];
             if (it.rows > 0) {  // a light with a map: its ray runs (none where there are none)
-                const float* q = it.runs + (size == 256 ? ((p >> 4) >> 2) * 4 + ((p & 15) >> 2) : 0) * kRunValues;
+                const float* q = it.runs + (size == 256 ? ((p >> 4) / kRunSide) * (16 / kRunSide) + (p & 15) / kRunSide : 0) * kRunValues;
                 rays.lit0[count] = q[0]; rays.lit0_end[count] = q[1]; rays.dark[count] = q[2];
                 rays.dark_end[count] = q[3]; rays.lit1[count] = q[4]; rays.lit1_end[count] = q[5];
             }
@@ -886,9 +915,14 @@ void fog_items_raw(
         // Pass 2: the march. Open beams skip the gobo, lights without a map the lookup.
         const int k = static_cast<int>(steps);
         const bool grey = it.channels == 1, mapped = it.rows > 0;
-        if (gob == 0) mapped ? march_rays_shadowed<0>(it, rays, shadowed, count, k) : march_rays<0>(it, rays, count, k);
-        else if (grey) mapped ? march_rays_shadowed<1>(it, rays, shadowed, count, k) : march_rays<1>(it, rays, count, k);
-        else mapped ? march_rays_shadowed<3>(it, rays, shadowed, count, k) : march_rays<3>(it, rays, count, k);
+        const float* lit = nullptr;
+        if (mapped) {
+            shadow_factors(it, rays, shadowed, count, k);
+            lit = shadowed.lit.data();
+        }
+        if (gob == 0) mapped ? march_rays<0, true>(it, rays, count, k, lit) : march_rays<0, false>(it, rays, count, k, lit);
+        else if (grey) mapped ? march_rays<1, true>(it, rays, count, k, lit) : march_rays<1, false>(it, rays, count, k, lit);
+        else mapped ? march_rays<3, true>(it, rays, count, k, lit) : march_rays<3, false>(it, rays, count, k, lit);
         const float scale_l = pi[l] * ss[n];
         const float sr = col[3 * nl] * scale_l, sg = col[3 * nl + 1] * scale_l, sb = col[3 * nl + 2] * scale_l;
         float* dst = o + (n * tiles + t) * size * 3;
@@ -964,11 +998,12 @@ _TABLES: dict[int, dict] = {}
 # The ray runs made so far, by the camera rays they were made for (id of the fog scene's view_dirs).
 _RUNS: dict[int, dict] = {}
 RUN_VALUES = 6  # per block: lit, lit end, shadowed, shadowed end, lit, lit end (shadow.py "Ray runs")
+RUN_SIDE = 2  # pixels a side of a run block in relight's 16 x 16 tiles (the kernel's kRunSide)
 
 
 def run_blocks(size: int) -> int:
-    """Run blocks per tile of ``size`` pixels: 16 blocks of 4 x 4 in relight's 16 x 16 tiles, else one."""
-    return 16 if size == 256 else 1
+    """Run blocks per tile of ``size`` pixels: 64 blocks of 2 x 2 in relight's 16 x 16 tiles, else one."""
+    return (16 // RUN_SIDE) ** 2 if size == 256 else 1
 
 
 def _source(text: str) -> str:

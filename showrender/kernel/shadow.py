@@ -158,7 +158,7 @@ def cube_cell(wx: torch.Tensor, wy: torch.Tensor, wz: torch.Tensor, cells: int) 
 # two fetches: as much, on this CPU, as the rest of the shadowed march's extra work. But the
 # camera rays and a fixture's position and map do not change from frame to frame (only pan,
 # tilt, zoom and gobo do, which move the beam along the rays), so the fused kernel finds once
-# per fixture position and camera, for each 4 x 4 block of fog rays, the runs of the ray
+# per fixture position and camera, for each 2 x 2 block of fog rays, the runs of the ray
 # parameter s (metres from the camera) over which every point of every ray of the block is
 # exactly lit (the filter gives 1.0, with the march's own float32 arithmetic and bias) or
 # exactly shadowed (0.0): it walks the block's cone from the camera, each piece bounded by a
@@ -167,10 +167,14 @@ def cube_cell(wx: torch.Tensor, wy: torch.Tensor, wz: torch.Tensor, cells: int) 
 # tenth of a texel and by the filter's second row and column; a cap over a pole takes every
 # column), whose least and greatest texel (from windows of 4 and 16 texels, or a pyramid)
 # are compared with the largest and least limit of the ball's points. The pieces double
-# after a proof and halve after a failure down to 5 cm. Two lit runs and one shadowed run a
+# after a proof and halve after a failure down to 5 mm. Each 4 x 4 block is walked first; its
+# four 2 x 2 blocks start from its runs (true of their rays too) and walk only where it failed,
+# with cones half as wide, so a shadow's edge leaves a band of unsettled samples about half as
+# wide (the cone's spread, not the filter, sets that width). Two lit runs and one shadowed run a
 # block are kept, the widest seen from the light (a beam's samples fill the part of a ray
 # inside its cone, so a run's share of them goes with its angle): lit, lit end, shadowed,
-# shadowed end, lit, lit end, ends rounded inwards. A sample inside a run needs one compare;
-# the others go to the bound table and the filter as before. The runs change no result. They
+# shadowed end, lit, lit end, ends rounded inwards. A sample inside a run needs a few compares
+# (made for every sample of an item before its march); the others, gathered into one list of
+# all steps, go to the bound table and the filter. The runs change no result. They
 # are not part of the file format: ``fused_fog.ray_runs`` makes them, ``fused_fog.scene_runs``
 # keeps them with the camera rays; the torch code does not use them.

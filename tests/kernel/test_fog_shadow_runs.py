@@ -15,7 +15,7 @@ from showrender.kernel.relight import relight
 from showrender.kernel.shadow import NOTHING_HIT, shadow_lookup
 
 from test_fog_shadow_bounds import _mapped_scene
-from test_fused_fog import FOG
+from test_fused_fog import FOG, _beams, _scene
 
 NONE = torch.tensor([3e38, -3e38] * 3)
 
@@ -56,8 +56,24 @@ def test_the_runs_change_no_bit_of_the_fog(fused, monkeypatch):
     # and the real runs do settle most of this scene's rays
     runs, start = fused_fog.scene_runs(scene, scene.shadow_texels, scene.shadow_offset, scene.shadow_rows, 3)
     blocks = runs.view(-1, 6)
-    assert int((start >= 0).sum()) == 2 and blocks.shape[0] == 2 * scene.t_max.shape[0] * 16
+    assert int((start >= 0).sum()) == 2 and blocks.shape[0] == 2 * scene.t_max.shape[0] * fused_fog.run_blocks(256)
+    assert fused_fog.run_blocks(256) == 64  # 2 x 2 pixels a block
     assert float((blocks[:, 1] > blocks[:, 0]).float().mean()) > 0.5
+
+
+@pytest.mark.parametrize("coloured", [False, True])
+def test_a_map_that_hits_nothing_marches_as_no_map_bit_for_bit(fused, coloured):
+    """Maps of "nothing hit" (every sample lit, weighed by exactly 1.0) give the compiled march of
+    the lights without a map bit for bit, grey and coloured gobos and open beams alike."""
+    rows = 64
+    maps = [torch.full((rows, 2 * rows), NOTHING_HIT).half(), torch.full((rows, 2 * rows), NOTHING_HIT), None]
+    mapped, grey, colour = _scene(maps=maps)
+    plain, _, _ = _scene()
+    mapped.gobos = plain.gobos = colour if coloured else grey
+    beams = _beams(plain, True)
+    fast = relight(plain, beams, FOG, steps=8, compiled=True)
+    assert float(fast.max()) > 0
+    assert torch.equal(relight(mapped, beams, FOG, steps=8, compiled=True), fast)
 
 
 def test_runs_are_made_once_per_fixture_position(fused, monkeypatch):
@@ -130,9 +146,9 @@ def test_every_point_of_a_run_is_what_the_filter_says(fused, rows, storage):
         t_max = torch.from_numpy(gen.uniform(1.0, 12.0, (1, 256))).float()
         light_t, camera_t = torch.from_numpy(light).float(), torch.from_numpy(camera).float()
         runs = fused_fog.ray_runs(distances, light_t, camera_t, view, t_max)
-        assert runs.shape == (1, 16, 6)
+        assert runs.shape == (1, 64, 6)
         pixel = torch.arange(256)
-        block = (pixel // 16 // 4) * 4 + (pixel % 16) // 4
+        block = (pixel // 16 // 2) * 8 + (pixel % 16) // 2  # 2 x 2 pixels a block
         for first, want in ((0, 1.0), (2, 0.0), (4, 1.0)):
             lo, hi = runs[0, block, first], runs[0, block, first + 1]
             real = hi >= lo
