@@ -820,6 +820,10 @@ class _Reader:
         extra = {} if kind == "PrismRotation" else {"wheel": target}
         if m.group(3) == "PosRotate":
             return [Capability(rng, kind, props={"speed": self._speed(cf, pf, pt, known, label)}, extra=extra)]
+        if not known and pf == pt:
+            # one angle over the whole range is an index the file states ("Gobo 1 Rotation Stop 90",
+            # 90..90, on the MAC Viper AirFX), not a range left at GDTF's defaults (0..1)
+            known = True
         if not known:
             self._unknown(label, m.group(0), "using 0..360 deg", pf, pt)
             pf, pt = 0.0, 360.0

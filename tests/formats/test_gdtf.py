@@ -480,3 +480,14 @@ def test_cie_modes_mix_red(shared):
     assert warm[0] == pytest.approx(1.0) and 0.6 < warm[2] < 0.9
     dmx, _ = model.encode(BeamTarget(intensity=1.0, color="#ff0000"))
     assert _is_red(model.evaluate(bytes(dmx)).color)
+
+
+def test_a_gobo_index_stated_as_one_angle_is_that_angle(shared):
+    """MAC Viper AirFX: "Gobo 1 Rotation Stop 90" is PhysicalFrom = PhysicalTo = 90 deg. One
+    angle was taken for a range left unset and read as 0..360 deg, with a warning about it."""
+    prof = _load(shared, VIPER)
+    assert not any("Gobo1Pos physical range left unset" in w for w in prof.warnings)
+    pos = next(ch for ch in prof.channels.values() if ch.key.endswith("_Gobo1Pos"))
+    stops = [c for c in pos.capabilities if c.type == "WheelSlotRotation" and "angle" in c.props
+             and c.props["angle"][0].number == c.props["angle"][1].number]
+    assert [c.props["angle"][0].number for c in stops] == [90.0]
