@@ -196,6 +196,12 @@ def plot_cmd(src: Path, channels: str, out: Path) -> None:
     _echo_warnings(tl.warnings, src)
     missing = sorted({u for u, _ in wanted} - set(tl.universes()))
     if missing:
-        raise ShowrenderError(f"{src}: universe {missing[0]} is not in the recording (it has {tl.universes()})")
+        # Art-Net's Port-Address 1 is universe 2 here (Wireshark shows "Universe: 1"): say so,
+        # or the sample capture's universe 1 reads as an empty recording
+        artnet = sorted((int(k.rsplit(".", 1)[1]), v) for k, v in tl.meta.items()
+                        if k.startswith("artnet.port_address."))
+        hint = ("; Art-Net Port-Address " + ", ".join(f"{p} is {v}" for p, v in artnet)
+                + " (Port-Address 0 is universe 1)") if artnet else ""
+        raise ShowrenderError(f"{src}: universe {missing[0]} is not in the recording (it has {tl.universes()}){hint}")
     plot_channels(tl, wanted, out, title=src.name)
     click.echo(f"{src}: {len(wanted)} channels -> {out}")

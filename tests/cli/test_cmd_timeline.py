@@ -323,3 +323,16 @@ def test_import_of_a_cut_ola_recording_warns_once_and_drops_the_cut_frame(tmp_pa
                       f"while it was written?); its frame '1 208,0,228,0,0,238,0,0,0,0,0,0,0,0,0,0,...' is left out"]
     frames = read_showrec(out).frames
     assert len(frames) == 23 and all(len(f.slots) == 512 for f in frames)
+
+
+def test_plot_of_a_universe_the_capture_lacks_names_the_art_net_mapping(tmp_path):
+    """The sample capture's ArtDmx carry Port-Address 1 (Wireshark: "Universe: 1"), universe 2
+    here: asking for universe 1 said only that it is not there."""
+    cap = DATA / "captures" / "Network_A2R_Swisson_DMXW_02.pcapng"
+    if not cap.is_file():
+        pytest.skip(f"sample capture not found at {cap}")
+    result = run("plot", cap, "--channels", "1/1-8", "-o", tmp_path / "p.png")
+    assert result.exit_code == 2
+    assert result.output.splitlines()[-1] == (
+        f"error: {cap}: universe 1 is not in the recording (it has [2]); "
+        "Art-Net Port-Address 1 is universe 2 (Port-Address 0 is universe 1)")
