@@ -67,13 +67,33 @@ def cli() -> None:
     """DMX recordings: import captures and show files, export, inspect, plot."""
 
 
+def _check_replace(src: Path, out: Path, force: bool) -> None:
+    """Refuse to replace an existing OUT without --force, as `record` does: a recording a typo
+    names as the output (`import desk.pcapng -o show.showrec` over the night's recording) is
+    gone for good. SRC written back onto itself keeps what it holds, so that is allowed."""
+    if force or not out.exists():
+        return
+    if out.is_dir():
+        raise ShowrenderError(f"{out}: is a folder, expected a file to write")
+    try:
+        same = src.exists() and out.samefile(src)
+    except OSError:
+        same = False
+    if not same:
+        raise ShowrenderError(f"{out}: already exists; choose another -o, or --force to replace it")
+
+
 @cli.command("import")
 @click.argument("src", type=click.Path(path_type=Path))
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path), help="native .showrec file to write")
-def import_cmd(src: Path, out: Path) -> None:
-    """Read SRC (pcap/pcapng, OLA show, CSV or .showrec; found from its content) into a native recording."""
+@click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
+def import_cmd(src: Path, out: Path, force: bool) -> None:
+    """Read SRC (pcap/pcapng, OLA show, CSV or .showrec; found from its content) into a native recording.
+
+    An existing OUTPUT is never replaced without --force."""
     from showrender.formats.showrec import write_showrec
 
+    _check_replace(src, out, force)
     tl = _read(src)
     _echo_warnings(tl.warnings, src)
     write_showrec(tl, out)  # atomic: a killed import leaves no partial recording
@@ -85,9 +105,13 @@ def import_cmd(src: Path, out: Path) -> None:
 @click.argument("src", type=click.Path(path_type=Path))
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path))
 @click.option("--format", "fmt", default=None, help="ola-show, dmx-csv or showrec (default: from the extension of -o)")
-def export_cmd(src: Path, out: Path, fmt: str | None) -> None:
-    """Write the recording SRC as an OLA show file, CSV or native file."""
+@click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
+def export_cmd(src: Path, out: Path, fmt: str | None, force: bool) -> None:
+    """Write the recording SRC as an OLA show file, CSV or native file.
+
+    An existing OUTPUT is never replaced without --force."""
     chosen = _writer_for(out, fmt)
+    _check_replace(src, out, force)
     tl = _read(src)
     _echo_warnings(tl.warnings, src)
     warnings = chosen.write(tl, out) or []

@@ -336,3 +336,21 @@ def test_plot_of_a_universe_the_capture_lacks_names_the_art_net_mapping(tmp_path
     assert result.output.splitlines()[-1] == (
         f"error: {cap}: universe 1 is not in the recording (it has [2]); "
         "Art-Net Port-Address 1 is universe 2 (Port-Address 0 is universe 1)")
+
+
+def test_import_and_export_never_replace_a_file_without_force(tmp_path):
+    """`timeline import capture -o night.showrec` replaced the night's recording without a word
+    (`record` refuses to): it now refuses, names the file and keeps it; --force replaces it."""
+    src = DATA / "ola" / "examples" / "testdata" / "single_uni"
+    if not src.is_file():
+        pytest.skip(f"OLA sample not found at {src}")
+    night = tmp_path / "night.showrec"
+    night.write_bytes(b"the only copy")
+    for cmd, out in (("import", night), ("export", night)):
+        result = run(cmd, src, "-o", out)
+        assert result.exit_code == 2 and night.read_bytes() == b"the only copy"
+        assert result.output.splitlines()[-1] == f"error: {night}: already exists; choose another -o, or --force to replace it"
+    assert run("import", src, "-o", night, "--force").exit_code == 0
+    assert len(read_showrec(night).frames) == 24
+    # a file written back onto itself keeps what it holds: allowed
+    assert run("export", night, "-o", night).exit_code == 0 and len(read_showrec(night).frames) == 24
