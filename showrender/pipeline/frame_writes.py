@@ -113,6 +113,14 @@ class WriteAhead(Generic[Item]):
         self._lock = threading.Lock()
         self._stopping = False
         self._thread: threading.Thread | None = None
+        # Set by the thread as it leaves _run. finish() and abort() wait on it, not on
+        # Thread.join(): on Python 3.11 a join interrupted by a signal handler's exception
+        # (Ctrl-C, SIGTERM) marks a still running thread as stopped (threading's bpo-45274
+        # clean-up releases the lock the running thread holds), so abort() then saw no thread
+        # and returned while it went on writing an EXR; the interpreter's exit then killed it
+        # inside OpenEXR and the process aborted ('terminate called without an active
+        # exception', 1 stop in 8) instead of exiting cleanly.
+        self._exited = threading.Event()
         if depth > 0:
             self._queue: queue.Queue = queue.Queue(maxsize=depth)
             # a daemon: a second Ctrl-C during abort() must still end the process; what the
@@ -121,19 +129,25 @@ class WriteAhead(Generic[Item]):
             self._thread.start()
 
     def _run(self) -> None:
-        while True:
-            item = self._queue.get()
-            if item is _STOP:
-                return
-            if self.error is not None or self._stopping:
-                continue  # after a failure or an abort nothing more is written; drain so put() never blocks
-            try:
-                self.write(item)
-            except BaseException as err:  # noqa: BLE001 - handed to the caller's thread, raised there
-                self.error = err
-                continue
-            with self._lock:
-                self._done.append(item)
+        try:
+            while True:
+                item = self._queue.get()
+                if item is _STOP:
+                    return
+                if self.error is not None or self._stopping:
+                    continue  # after a failure or an abort nothing more is written; drain so put() never blocks
+                try:
+                    self.write(item)
+                except BaseException as err:  # noqa: BLE001 - handed to the caller's thread, raised there
+                    self.error = err
+                    continue
+                with self._lock:
+                    self._done.append(item)
+        finally:
+            self._exited.set()
+
+    def _running(self) -> bool:
+        return self._thread is not None and not self._exited.is_set()
 
     def _finished(self) -> list[Item]:
         with self._lock:
@@ -178,12 +192,13 @@ class WriteAhead(Generic[Item]):
     def finish(self) -> list[Item]:
         """Wait for every queued write; raises the writer's error if one failed. Returns the
         items finished since the last call."""
-        if self._thread is not None and self._thread.is_alive():
+        if self._running():
             t0 = time.perf_counter()
             self._waiting = True
             try:
                 self._queue.put(_STOP)
-                self._thread.join()
+                self._exited.wait()
+                self._thread.join()  # past its last write: only the thread's own end is left
             finally:
                 self._waiting = False
             self.waited_s += time.perf_counter() - t0
@@ -193,7 +208,7 @@ class WriteAhead(Generic[Item]):
     def abort(self) -> None:
         """Stop after the item being written (nothing queued is written) and wait for the
         thread; a no-op once :meth:`finish` has returned."""
-        if self._thread is None or not self._thread.is_alive():
+        if not self._running():
             return
         self._stopping = True
         while True:
@@ -201,6 +216,7 @@ class WriteAhead(Generic[Item]):
                 self._queue.put(_STOP, timeout=0.5)
                 break
             except queue.Full:
-                if not self._thread.is_alive():
+                if self._exited.is_set():
                     break
+        self._exited.wait()
         self._thread.join()

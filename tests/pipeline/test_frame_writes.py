@@ -178,6 +178,41 @@ def test_abort_writes_nothing_more_and_stops_the_thread():
     assert not any(t.name == "showrender-writer" and t.is_alive() for t in threading.enumerate())
 
 
+def test_abort_after_an_interrupted_finish_waits_for_the_write_in_flight():
+    """Ctrl-C or SIGTERM while finish() waits: on Python 3.11 an interrupted Thread.join()
+    marks the still running writer as stopped, so abort() returned at once and the process
+    went on to exit with an EXR half written (and aborted inside OpenEXR). abort() must wait."""
+    import signal
+
+    started, release = threading.Event(), threading.Event()
+    written = []
+
+    def write(item):
+        started.set()
+        release.wait(5)
+        time.sleep(0.1)
+        written.append(item)
+
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt
+
+    w = WriteAhead(write, depth=2)
+    w.put(0)
+    started.wait(5)
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.2)  # lands while finish() waits on the writer
+        with pytest.raises(KeyboardInterrupt):
+            w.finish()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    release.set()
+    w.abort()
+    assert written == [0]
+    assert not any(t.name == "showrender-writer" and t.is_alive() for t in threading.enumerate())
+
+
 def test_depth_zero_writes_in_the_callers_thread():
     seen = []
     w = WriteAhead(lambda item: seen.append(threading.get_ident()), depth=0)
