@@ -8,10 +8,13 @@ Underscores in a file name become dashes in the command name.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import importlib
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 import click
@@ -27,6 +30,46 @@ _ENVIRONMENT_ERRNOS = {
     errno.ENOENT, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EISDIR,
     errno.ENOTDIR, errno.ENAMETOOLONG, errno.ELOOP, errno.EEXIST, errno.ENXIO, errno.EBUSY, errno.EMFILE,
 }
+
+# Signals that end a command the way Ctrl-C does (`timeout`, a farm's scheduler, systemd, a
+# closed terminal): raised where the command is, so the same clean-up runs.
+_STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised like Ctrl-C's KeyboardInterrupt so that every clean-up
+    written for Ctrl-C runs for it too: temp files removed, the render's lock released,
+    the frames written so far kept for ``--resume``. Without it the signal's default
+    action ends the process on the spot, and those temps and the lock stay behind."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def stop_signals():
+    """While the command runs, SIGTERM and SIGHUP raise :class:`Terminated` once; a
+    second one ends the process at once, as before. A signal already ignored (SIGHUP
+    under ``nohup``) or handled by someone else stays so. Main thread only."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, _frame):
+        signal.signal(signum, signal.SIG_DFL)
+        raise Terminated(signum)
+
+    previous = {}
+    for sig in _STOP_SIGNALS:
+        if signal.getsignal(sig) is signal.SIG_DFL:
+            previous[sig] = signal.signal(sig, stop)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
 
 def _fail(message: str) -> None:
     click.echo(f"error: {one_line(message)}", err=True)
@@ -87,7 +130,8 @@ class LazyGroup(click.Group):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, False, **extra)
         try:
-            rv = super().main(args, prog_name, complete_var, False, **extra)
+            with stop_signals():
+                rv = super().main(args, prog_name, complete_var, False, **extra)
         except click.UsageError as err:
             command = err.ctx.command_path if err.ctx is not None else "showrender"
             click.echo(f"error: {one_line(f'{command}: {err.format_message()} (see {command} --help)')}", err=True)
@@ -120,6 +164,9 @@ class LazyGroup(click.Group):
                 raise
             where = err.filename if err.filename is not None else "<input>"
             _fail(f"{where}: {err.strerror or err}")
+        except Terminated as err:
+            click.echo(f"terminated ({err})", err=True)
+            sys.exit(128 + err.signum)
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)
             sys.exit(130)

@@ -162,6 +162,55 @@ def test_resume_after_a_kill_is_byte_identical(tmp_path):
     assert not list(out.rglob(".*tmp*"))  # whatever the kill left half-written was swept
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_or_sighup_stops_a_render_as_ctrl_c_does(tmp_path, sig):
+    """`timeout 8h showrender render ...`, a farm's scheduler or systemd end a render with SIGTERM,
+    a closed terminal with SIGHUP: the signal's default action ended the process on the spot and
+    left the render's lock and its half-written temps behind. Now the clean-up written for Ctrl-C
+    runs: one line, exit 128 + the signal, the lock gone, no temp, and --resume finishes the
+    render with the same bytes."""
+    cues = ("  - {cue: 1, fade: 0, hold: 0.5, levels: {spot1: {intensity: 1, pan_deg: -40}, dim1: {intensity: 1}}}\n"
+            "  - {cue: 2, fade: 12, hold: 0.5, levels: {spot1: {pan_deg: 40}, spot2: {intensity: 1, tilt_deg: 30}}}\n")
+    show = make_project(tmp_path / "p", cues, fog=FOG, width=96, height=64)
+    out = tmp_path / "stopped"
+    cmd = [sys.executable, "-c", "from showrender.cli.main import cli; cli()", "render", str(show), "--out", str(out),
+           "--no-video", "--no-progress"]
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=lambda: signal.signal(sig, signal.SIG_DFL))  # as a shell would start it
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(out.glob("frames/*.exr"))) < 10:
+        time.sleep(0.01)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    done = len(list(out.glob("frames/*.exr")))
+    assert proc.returncode == 128 + sig and 10 <= done < 120, (proc.returncode, done, err)
+    assert err.splitlines()[-1] == f"terminated ({signal.Signals(sig).name})"
+    assert not (out / "render.lock").exists()
+    assert not list(out.rglob(".*tmp*"))
+    rc = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True)
+    assert rc.returncode == 0, rc.stderr
+    assert digests(out) == digests(render(show, tmp_path / "clean", video=False).out)
+
+
+def test_a_render_under_nohup_keeps_its_sighup_ignored(tmp_path):
+    """`nohup showrender render ...`: SIGHUP ignored before the command starts stays ignored."""
+    show = make_project(tmp_path / "p", "  - {cue: 1, fade: 2, hold: 0, levels: {dim1: {intensity: 1}}}\n", fog=FOG)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-c", "from showrender.cli.main import cli; cli()", "render", str(show), "--out", str(out),
+           "--no-video", "--no-progress"]
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not list(out.glob("frames/*.exr")):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert len(list(out.glob("frames/*.exr"))) == 20
+
+
 def test_stale_temps_of_dead_renders_are_swept_and_live_ones_kept(tmp_path):
     from showrender.pipeline.show_render import sweep_stale_temps
 
