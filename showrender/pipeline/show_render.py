@@ -46,6 +46,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import resource
 import sys
 import time
@@ -604,6 +605,8 @@ class Renderer:
                 else None
             if png_too:
                 write_png(png, _caption(rgb8, caption_text(chunk, i, self.prep.fps)) if self.preview_caption else rgb8)
+            else:  # an earlier render's preview (other previews setting) is not this frame's: it goes first
+                _remove_old(png)
             write_exr(exr, half, header=self.header(chunk, i, fingerprint), half=True, compression=self.compression,
                       zip_level=EXR_ZIP_LEVEL)
             if own_display:
@@ -613,6 +616,16 @@ class Renderer:
         except ShowrenderError as err:
             raise _write_error(err) from None
         return 1
+
+
+def _remove_old(path: Path) -> None:
+    """Remove a file an earlier render left that this render does not write (one line if it cannot)."""
+    try:
+        path.unlink(missing_ok=True)
+    except IsADirectoryError:
+        raise ShowrenderError(f"{path}: is a folder where this render's output goes") from None
+    except OSError as err:
+        raise ShowrenderError(f"{path}: cannot remove this file of an earlier render: {err.strerror or err}") from None
 
 
 def _write_error(err: ShowrenderError) -> ShowrenderError:
@@ -1184,6 +1197,31 @@ def sweep_stale_temps(out: Path, everyone: bool = False) -> int:
     return gone
 
 
+# The names of the images a render writes (frame_name, hold_name), .exr and .png
+IMAGE_NAME = {"frames": re.compile(r"f\d{6,}\.(exr|png)"), "holds": re.compile(r"cue_.+_f\d{6,}\.(exr|png)")}
+
+
+def sweep_old_images(out: Path, keep: set[str]) -> list[str]:
+    """Remove from ``out``'s frames/ and holds/ every image by this renderer's names that is
+    not in ``keep`` (the manifest's paths): after a whole show is rendered, what an earlier
+    render of it left there (frames past a shortened show's end, holds under their old frame
+    number, previews the settings no longer make) would otherwise lie among its files,
+    listed nowhere, and be read as the show by anything that takes the folder's image
+    sequence. Other files are left alone. Returns the removed paths, relative to ``out``."""
+    gone = []
+    for sub, pattern in IMAGE_NAME.items():
+        folder = out / sub
+        if not folder.is_dir():
+            continue
+        for path in sorted(folder.iterdir()):
+            rel = f"{sub}/{path.name}"
+            if rel in keep or not pattern.fullmatch(path.name) or not path.is_file():
+                continue
+            _remove_old(path)
+            gone.append(rel)
+    return gone
+
+
 def default_out(show: Show, scale: float) -> Path:
     """``renders/<show>/``, or ``renders/<show>-draft/`` for a draft (``scale`` < 1)."""
     return Path("renders") / (show.name if scale == 1 else f"{show.name}-draft")
@@ -1464,7 +1502,13 @@ def _render_locked(prep: Prepared, opts: RenderOptions, out: Path, chunks: list[
         if sheet is not None:
             extra["contact sheet"] = sheet.name
         by_chunk = {id(c): f for u, f in zip(units, prints) for c in u}
-        _write_json(out / "manifest.json", manifest(prep, chunks, out, extra, renderer.previews, by_chunk))
+        index = manifest(prep, chunks, out, extra, renderer.previews, by_chunk)
+        _write_json(out / "manifest.json", index)
+        if opts.cues is None and opts.start_s is None and opts.end_s is None:
+            old = sweep_old_images(out, {f["path"] for f in index["files"]})
+            if old:
+                echo(f"removed {len(old)} image(s) of an earlier render that this show no longer has "
+                     f"({', '.join(old[:3])}{', ...' if len(old) > 3 else ''})")
         if not here:
             sweep_stale_temps(out, everyone=True)  # a killed worker's, from any host (the lock is ours)
     return _summary(prep, opts, out, chunks, units, mine, results, renderer, movie_path, sheet, first, last,

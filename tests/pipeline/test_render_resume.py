@@ -226,3 +226,41 @@ def test_the_issue_case_on_the_demo_show(tmp_path):
         "differ): a draft and a full render never share a folder; render into another --out (by default "
         f"renders/demo/ for a full render, renders/demo-draft/ for a draft) or remove {out}"]
     assert digests(out) == before
+
+
+def test_a_shortened_show_leaves_no_frames_of_the_longer_one(tmp_path):
+    """Cue 2's fade cut from 2 s to 1 s, rendered again into its folder (with or without
+    --resume): frames 25-34 and the hold still under its old frame number stayed among the new
+    files, listed in no manifest, and an image-sequence import of frames/ took them as the
+    show's end. A whole render now removes the images its manifest does not hold; the user's
+    own files stay, and a render of a cue range removes nothing outside it."""
+    show = make_project(tmp_path / "p", CUES, fog=FOG)
+    out = tmp_path / "out"
+    render(show, out)
+    (out / "frames" / "notes.txt").write_text("mine")
+    render(show, out, cues=(2, 2))  # a range: the rest of the show is the earlier render's
+    assert len(list((out / "frames").glob("f*.exr"))) == 20
+    make_project(tmp_path / "p", CUES.replace("fade: 2", "fade: 1"), fog=FOG)
+    said = []
+    render(show, out, said, resume=True)
+    listed = {f["path"] for f in json.loads((out / "manifest.json").read_text())["files"]}
+    on_disk = {str(p.relative_to(out)) for p in out.glob("*/*.*") if p.parent.name in ("frames", "holds")}
+    assert on_disk == {p for p in listed if p.startswith(("frames/", "holds/"))} | {"frames/notes.txt"}
+    assert len(list((out / "frames").glob("f*.exr"))) == 10
+    assert any(line.startswith("removed 12 image(s) of an earlier render that this show no longer has (frames/f")
+               for line in said), said
+
+
+def test_previews_turned_off_take_the_earlier_previews_away(tmp_path):
+    """render.previews all, then none: the earlier render's PNGs stayed beside the new EXRs
+    (a preview of a look the frame no longer has, after a cue edit); each frame written now
+    removes the preview it does not make, in a cue range too."""
+    show = make_project(tmp_path / "p", CUES, fog=FOG.replace("render: {", "render: {previews: all, "))
+    out = tmp_path / "out"
+    render(show, out)
+    assert len(list(out.glob("*/*.png"))) == 22  # cue 2's 20 fade frames and both holds
+    make_project(tmp_path / "p", CUES, fog=FOG.replace("render: {", "render: {previews: none, "))
+    render(show, out, cues=(2, 2))
+    assert [str(p.relative_to(out)) for p in out.glob("*/*.png")] == ["holds/cue_1_f000000.png"]  # not in the range
+    render(show, out)
+    assert not list(out.glob("*/*.png"))
