@@ -119,7 +119,7 @@ class WriteAhead(Generic[Item]):
         # clean-up releases the lock the running thread holds), so abort() then saw no thread
         # and returned while it went on writing an EXR; the interpreter's exit then killed it
         # inside OpenEXR and the process aborted ('terminate called without an active
-        # exception', 1 stop in 8) instead of exiting cleanly.
+        # exception') in 5 of 52 stops measured instead of exiting cleanly.
         self._exited = threading.Event()
         if depth > 0:
             self._queue: queue.Queue = queue.Queue(maxsize=depth)
