@@ -35,13 +35,32 @@ from showrender.model.timeline import MAX_SLOTS, Frame, Gap
 
 
 def _merge(intervals: list[tuple[float, float, object]]) -> list[tuple[float, float, list]]:
+    """Silences that overlap in time, grouped: (first start, last end, [(start, end, universe)]).
+    Silences that only touch are apart: the frame that ends one and starts the next arrived."""
     out: list[tuple[float, float, list]] = []
-    for a, b, tag in sorted(intervals, key=lambda x: x[0]):
-        if out and a <= out[-1][1]:
-            out[-1] = (out[-1][0], max(out[-1][1], b), out[-1][2] + [tag])
+    for a, b, tag in sorted(intervals, key=lambda x: (x[0], x[1])):
+        if out and a < out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], b), out[-1][2] + [(a, b, tag)])
         else:
-            out.append((a, b, [tag]))
+            out.append((a, b, [(a, b, tag)]))
     return out
+
+
+def _gap_message(group: list[tuple[float, float, object]], limit: float) -> str:
+    """``no DMX for 2.00 s (universe 1; limit 1 s)`` for one silence; for several that overlap,
+    each universe's own silences (DMX kept coming on one while another was silent)."""
+    def name(u) -> str:
+        return "every universe" if u == "all" else f"universe {u}"
+
+    if len(group) == 1:
+        a, b, u = group[0]
+        return f"no DMX for {b - a:.2f} s ({name(u)}; limit {limit:g} s)"
+    by: dict[object, list[tuple[float, float]]] = {}
+    for a, b, u in group:
+        by.setdefault(u, []).append((a, b))
+    parts = [f"{name(u)} for " + ", ".join(f"{b - a:.2f} s ({a:.2f}-{b:.2f} s)" for a, b in spans)
+             for u, spans in sorted(by.items(), key=lambda kv: (kv[0] == "all", str(kv[0]).zfill(10)))]
+    return f"no DMX on {'; '.join(parts)} (limit {limit:g} s)"
 
 
 def level_frames(timeline) -> tuple[Iterator[Frame], list[Gap]]:
@@ -153,12 +172,12 @@ class DmxScan:
                 silences.append((u.final_s, end, number))
         for g in self.markers:
             silences.append((sec(g.start_us), sec(g.end_us), g.universe if g.universe is not None else "all"))
-        for a, b, tags in _merge(silences):
-            us = sorted({str(t) for t in tags})
+        for a, b, group in _merge(silences):
+            # measured: the longest one silence (the group's span is not one: DMX came on some
+            # universe during it)
             out.append(Problem(
-                "dmx_gap", cfg.severity, cue_at(a), a, b,
-                f"no DMX for {b - a:.2f} s (universe {', '.join(us)}; limit {cfg.max_gap_s:g} s)",
-                measured=round(b - a, 6), limit=cfg.max_gap_s, unit="s",
+                "dmx_gap", cfg.severity, cue_at(a), a, b, _gap_message(group, cfg.max_gap_s),
+                measured=round(max(e - s for s, e, _ in group), 6), limit=cfg.max_gap_s, unit="s",
             ))
 
         # unpatched data: slots that ever carried a level where no fixture is patched

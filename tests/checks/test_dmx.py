@@ -93,3 +93,47 @@ def test_unpatched_data_is_dated_by_its_first_non_zero_frame():
     frames = [levels(0.0), levels(0.1, extra={300: 1}), levels(0.5, extra={300: 2}), levels(0.9, extra={300: 3})]
     found = [p for p in dmx_faults(*setup(frames), DmxConfig()) if p.kind == "unpatched_data"]
     assert len(found) == 1 and (found[0].start_s, found[0].end_s) == (pytest.approx(0.1), pytest.approx(0.9))
+
+
+def _ola(shared, name):
+    from showrender.formats.ola_show import read_ola_show
+
+    path = shared / "ola" / "examples" / "testdata" / name
+    if not path.is_file():
+        pytest.skip(f"OLA sample not found at {path}")
+    return read_ola_show(path)
+
+
+def test_silences_a_frame_apart_are_two_gaps_on_the_ola_sample(shared):
+    """OLA's single_uni: a frame at 9.024 s between silences of 1.00 s and 1.02 s. They were
+    merged into one 'no DMX for 2.02 s' (the frame between them touches both)."""
+    tl = _ola(shared, "single_uni")
+    _, patch, models = setup([])
+    gaps = [p for p in dmx_faults(tl, patch, models, DmxConfig()) if p.kind == "dmx_gap"]
+    spans = [(round(p.start_s, 3), round(p.end_s, 3)) for p in gaps]
+    assert (8.02, 9.024) in spans and (9.024, 10.043) in spans, spans
+    assert max(p.measured for p in gaps) < 1.1  # no silence of single_uni is longer than 1.05 s
+    assert len(gaps) == 8  # the 8 silences timeline info lists
+
+
+def test_overlapping_silences_of_two_universes_say_each_one_on_the_ola_sample(shared):
+    """OLA's multiple_unis: universe 1 silent 0.36-6.63 s and three times more, universe 3 from
+    3.305 s to the end; they overlap, so one problem, but DMX kept coming on universe 1 at
+    6.63, 7.38, 8.40 and 9.39 s: not 'no DMX for 10.07 s (universe 1, 3)'."""
+    tl = _ola(shared, "multiple_unis")
+    _, patch, models = setup([])
+    gaps = [p for p in dmx_faults(tl, patch, models, DmxConfig(), end_s=10.433) if p.kind == "dmx_gap"]
+    assert len(gaps) == 1
+    gap = gaps[0]
+    assert gap.start_s == pytest.approx(0.36) and gap.end_s == pytest.approx(10.433)
+    assert gap.measured == pytest.approx(10.433 - 3.305)  # universe 3's silence, the longest one
+    assert "universe 1 for 6.27 s (0.36-6.63 s), 1.02 s (7.38-8.40 s)" in gap.message
+    assert "universe 3 for 7.13 s (3.31-10.43 s)" in gap.message
+    assert "10.07" not in gap.message
+
+
+def test_a_gap_marker_inside_a_silence_is_one_problem_naming_both():
+    frames = [levels(i / 30) for i in range(30)] + [levels(4.0 + i / 30) for i in range(30)]
+    gap, = dmx_faults(*setup(frames, [Gap(1_100_000, 3_900_000, None, "usb unplugged")]), DmxConfig())
+    assert gap.measured == pytest.approx(4.0 - 29 / 30)
+    assert gap.message.startswith("no DMX on universe 1 for 3.03 s") and "every universe for 2.80 s" in gap.message
