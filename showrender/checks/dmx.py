@@ -290,7 +290,8 @@ class _ReservedScan:
 
 
 def never_lit(states: ShowStates, cfg: DmxConfig, levels: np.ndarray | None = None) -> list[Problem]:
-    """Fixtures whose output never rises above ``never_lit_level``."""
+    """Fixtures whose output never rises above ``never_lit_level`` (raw channel blocks, whose
+    light is unknown, are never named)."""
     if not cfg.enabled or not cfg.never_lit:
         return []
     levels = states.levels() if levels is None else levels
@@ -298,4 +299,4 @@ def never_lit(states: ShowStates, cfg: DmxConfig, levels: np.ndarray | None = No
     return [Problem("never_lit", "warning", None, 0.0, states.duration_s,
                     f"{fx.id} never lights (peak output {100 * float(peak[x]):.1f} %)",
                     fixture=fx.id, measured=round(float(peak[x]), 6), limit=cfg.never_lit_level, unit="fraction")
-            for x, fx in enumerate(states.fixtures) if peak[x] <= cfg.never_lit_level]
+            for x, fx in enumerate(states.fixtures) if peak[x] <= cfg.never_lit_level and fx.emits]

@@ -115,8 +115,14 @@ def show_states(prep, progress=None, dmx=None) -> tuple[ShowStates, object]:
 
     show, rig = prep.show, prep.rig
     pass_cd = {l.id: l.pass_intensity for l in prep.venue.spec.lights}
-    fixtures = [FixtureInfo(fx.id, fx.light if fx.light in pass_cd else None) for fx in show.patch]
+    from showrender.profiles import raw_channels
+
+    # a raw channel block (a fixture whose definition is missing) has no known light: its
+    # model has no dimmer, so it read as full on whatever its DMX, and lit every blackout
+    fixtures = [FixtureInfo(fx.id, fx.light if fx.light in pass_cd else None, emits=raw_channels(fx.profile) is None)
+                for fx in show.patch]
     builder = StatesBuilder(prep.fps, fixtures, show.fog, show.exposure_ev, show.name)
+    dark = {f.id for f in fixtures if not f.emits}
     frames: list[Frame] = []
     scan = None
     state_at = prep.state_at
@@ -140,7 +146,7 @@ def show_states(prep, progress=None, dmx=None) -> tuple[ShowStates, object]:
                 frames.extend(Frame(int(round(t * 1e6)), u, bytes(s), source="showrender:playback")
                               for u, s in sorted(levels.items()))
             prev, live = levels, rig.is_live(levels)
-            _add_frame(builder, rig, show, pass_cd, levels, t)
+            _add_frame(builder, rig, show, pass_cd, levels, t, dark)
             if progress is not None and i % 2000 == 0:
                 progress(i, prep.frame_count)
             yield levels
@@ -165,11 +171,15 @@ def show_states(prep, progress=None, dmx=None) -> tuple[ShowStates, object]:
     return result, (scan if scan is not None else open_timeline(show.timeline))
 
 
-def _add_frame(builder: StatesBuilder, rig, show: Show, pass_cd: dict, levels, t: float) -> None:
-    """One frame's DMX through the rig to every fixture's state, output and strobe rate."""
+def _add_frame(builder: StatesBuilder, rig, show: Show, pass_cd: dict, levels, t: float,
+               dark: set[str] = frozenset()) -> None:
+    """One frame's DMX through the rig to every fixture's state, output and strobe rate;
+    the fixtures in ``dark`` (raw channel blocks) stay off."""
     look = rig.look(levels, t)
     states, out, strobe = {}, {}, {}
     for fx in show.patch:
+        if fx.id in dark:
+            continue
         beam = rig.beam(fx.id, rig.fixture_slots(levels, fx))
         if beam.shutter == "strobe" and beam.intensity > 0 and beam.strobe_hz:
             strobe[fx.id] = float(beam.strobe_hz)

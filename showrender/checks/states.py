@@ -29,11 +29,14 @@ OFF = LightState(intensity=0.0)
 
 @dataclass(frozen=True)
 class FixtureInfo:
-    """One patched fixture: its venue light (None: not in this venue) and its full output."""
+    """One patched fixture: its venue light (None: not in this venue) and its full output.
+    ``emits`` is False for a raw channel block (``generic/raw-<N>``: a fixture whose
+    definition is missing), whose light is unknown: it is always off to the checks."""
 
     id: str
     light: str | None
     full_intensity: float = 1.0
+    emits: bool = True
 
 
 @dataclass(frozen=True)

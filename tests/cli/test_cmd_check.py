@@ -185,3 +185,31 @@ def test_allow_outside_lets_check_read_a_qlc_import_whose_profiles_stay_in_the_l
     allowed = CliRunner().invoke(cli, ["check", str(show), "--no-images", "--allow-outside"])
     assert allowed.exit_code in (0, 1), allowed.output
     assert "6 cues" in allowed.output
+
+
+def test_raw_channel_blocks_of_a_qlc_import_light_nothing(tmp_path, shared):
+    """surfacetesting.qxw against the shared QLC+ library: 133 of its 136 fixtures have no
+    definition and are patched as raw blocks (generic/raw-N, no light). Their model has no
+    dimmer, so check read each as full on: cues 1 and 2 (every drawn fixture dark) were
+    'dark_stage: cue 1 has light on but no mark gets useful light'. A raw block's light is
+    unknown: off to the checks, and never named as never lit."""
+    root = Path(__file__).resolve().parents[2]
+    ws = shared / "qlcplus-workspaces" / "surfacetesting.qxw"
+    if not ws.is_file():
+        pytest.skip(f"QLC+ workspace not found at {ws}")
+    shutil.copytree(root / "venues" / "demo", tmp_path / "venues" / "demo")
+    show = tmp_path / "cues" / "surf.yaml"
+    r = CliRunner().invoke(cli, ["show", "import-qxw", str(ws), "-o", str(show), "--venue",
+                                 str(tmp_path / "venues" / "demo"), "--fixtures", str(shared / "libraries" / "qlcplus")])
+    assert r.exit_code == 0, r.output
+    raw = {line.split("fixture: ")[1].split(",")[0] for line in show.read_text().splitlines()
+           if "profile: generic/raw-" in line}
+    assert len(raw) == 133
+    out = tmp_path / "r.json"
+    r = CliRunner().invoke(cli, ["check", str(show), "--no-images", "--allow-outside", "--json", str(out)])
+    assert r.exit_code in (0, 1), r.output
+    problems = json.loads(out.read_text())["problems"]
+    assert not [p for p in problems if p["kind"] == "dark_stage" and p["cue"] in ("1", "2")], problems
+    assert not [p for p in problems if p["fixture"] in raw]
+    # the cues where drawn fixtures are lit are still judged
+    assert [p["cue"] for p in problems if p["kind"] == "dark_stage"] == ["3", "4", "5"]
