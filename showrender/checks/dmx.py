@@ -2,7 +2,9 @@
 
 - ``dmx_gap``: a universe silent for more than ``max_gap_s`` (no level
   frame), from the show's start, between frames, and the recorder's own gap
-  markers; overlapping silences of several universes are one problem.
+  markers; overlapping silences of several universes are one problem. In a
+  universe fed by several sources, a source silent while the others went on
+  (a desk lost, its backup on) is a gap of that source.
 - ``unpatched_data``: non-zero levels on addresses no patched fixture
   occupies (one problem per run of addresses).
 - ``reserved_value``: a fixture channel at a value its profile reserves: a
@@ -15,7 +17,9 @@
 - ``never_lit``: a patched fixture whose output never rises above
   ``never_lit_level`` in the whole show.
 
-Show time 0 is the first level frame of the timeline.
+A universe fed by several sources is judged by its merged output (the
+merge playback plays, ``model.timeline.merge_state``), not by each source's
+frames. Show time 0 is the first level frame of the timeline.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from showrender.checks.states import ShowStates
 from showrender.dmx.channels import channels_in_mode
 from showrender.dmx.model import FixtureModel
 from showrender.model.patch import PatchedFixture
-from showrender.model.timeline import MAX_SLOTS, Frame, Gap
+from showrender.model.timeline import MAX_SLOTS, Frame, Gap, merge_state, source_label
 
 
 def _merge(intervals: list[tuple[float, float, object]]) -> list[tuple[float, float, list]]:
@@ -50,10 +54,15 @@ def _gap_message(group: list[tuple[float, float, object]], limit: float) -> str:
     """``no DMX for 2.00 s (universe 1; limit 1 s)`` for one silence; for several that overlap,
     each universe's own silences (DMX kept coming on one while another was silent)."""
     def name(u) -> str:
+        if isinstance(u, tuple):  # one source of a universe fed by several
+            return f"universe {u[0]} from {source_label(u[1])}"
         return "every universe" if u == "all" else f"universe {u}"
 
     if len(group) == 1:
         a, b, u = group[0]
+        if isinstance(u, tuple):
+            return (f"no DMX for {b - a:.2f} s ({name(u)}, while its other sources went on; "
+                    f"limit {limit:g} s)")
         return f"no DMX for {b - a:.2f} s ({name(u)}; limit {limit:g} s)"
     by: dict[object, list[tuple[float, float]]] = {}
     for a, b, u in group:
@@ -86,6 +95,8 @@ class _Universe:
     longest: int = 0
     seen: int = 0                  # OR of every frame's slots, as one big integer
     first_s: np.ndarray = field(default_factory=lambda: np.full(MAX_SLOTS, np.inf))  # first non-zero time
+    latest: dict = field(default_factory=dict)  # source -> its latest frame (several: the output is merged)
+    heard: dict = field(default_factory=dict)   # source -> the time it was last heard from
 
 
 def dmx_faults(timeline, patch: list[PatchedFixture], models: dict[str, FixtureModel],
@@ -127,6 +138,8 @@ class DmxScan:
                          for fs in self.watch.values() for fx in fs}
         self.state: dict[int, _Universe] = {fx.universe: _Universe() for fx in patch}
         self.silences: list = []
+        self.source_silences: list = []  # (start, end, (universe, source)): one source of several
+        self._frames_at: dict = {}  # (universe, source) -> the universe's frame count at its last frame
         self.t0: int | None = None
         self.markers: list[Gap] = []
 
@@ -144,15 +157,30 @@ class DmxScan:
             self.silences.append((u.last_s, t, f.universe))
         u.last_s = u.final_s = t
         u.frames += 1
-        if len(f.slots) > u.longest:
-            u.longest = len(f.slots)
-        value = int.from_bytes(f.slots.ljust(MAX_SLOTS, b"\0")[:MAX_SLOTS], "big")
+        heard = u.heard.get(f.source)
+        if heard is not None and t - heard > self.cfg.max_gap_s and u.frames - 1 > self._frames_at.get(
+                (f.universe, f.source), 0):
+            # this source was silent while another kept the universe going (a desk lost, its
+            # backup on): the universe's own silences do not show it
+            self.source_silences.append((heard, t, (f.universe, f.source)))
+        u.heard[f.source] = t
+        self._frames_at[(f.universe, f.source)] = u.frames
+        u.latest[f.source] = f
+        slots = f.slots
+        if len(u.latest) > 1:
+            # several sources: what the universe outputs is their merge (E1.31 priority, then
+            # highest takes precedence), as playback plays it; a losing source's levels never
+            # reach a fixture
+            slots = merge_state(u.latest.values(), f.t_us).levels.get(f.universe, b"")
+        if len(slots) > u.longest:
+            u.longest = len(slots)
+        value = int.from_bytes(slots.ljust(MAX_SLOTS, b"\0")[:MAX_SLOTS], "big")
         if value & ~u.seen:  # new bits: some slots may be non-zero for the first time
             fresh = np.frombuffer((value & ~u.seen).to_bytes(MAX_SLOTS, "big"), dtype=np.uint8) > 0
             u.first_s[fresh & np.isinf(u.first_s)] = t
             u.seen |= value
         for fx in self.watch.get(f.universe, ()):
-            self.reserved[fx.id].add(f.slots, t)
+            self.reserved[fx.id].add(slots, t)
 
     def finish(self, cue_at: Callable[[float], str | None] = lambda t: None,
                end_s: float | None = None) -> list[Problem]:
@@ -170,6 +198,16 @@ class DmxScan:
         for number, u in state.items():
             if u.frames and end > u.final_s and end - u.final_s > cfg.max_gap_s:
                 silences.append((u.final_s, end, number))
+            for source, heard in u.heard.items():
+                # a source that stopped while others went on, to the universe's last frame
+                # (the universe's own silence after it is the one above)
+                if u.final_s - heard > cfg.max_gap_s:
+                    silences.append((heard, u.final_s, (number, source)))
+        silences += self.source_silences
+        # a source's silence inside its universe's own silence is that silence: said once
+        whole = [(a, b, tag) for a, b, tag in silences if not isinstance(tag, tuple)]
+        silences = [x for x in silences if not isinstance(x[2], tuple) or not any(
+            tag == x[2][0] and a <= x[0] and x[1] <= b for a, b, tag in whole)]
         for g in self.markers:
             silences.append((sec(g.start_us), sec(g.end_us), g.universe if g.universe is not None else "all"))
         for a, b, group in _merge(silences):

@@ -137,3 +137,48 @@ def test_a_gap_marker_inside_a_silence_is_one_problem_naming_both():
     gap, = dmx_faults(*setup(frames, [Gap(1_100_000, 3_900_000, None, "usb unplugged")]), DmxConfig())
     assert gap.measured == pytest.approx(4.0 - 29 / 30)
     assert gap.message.startswith("no DMX on universe 1 for 3.03 s") and "every universe for 2.80 s" in gap.message
+
+
+DESK = "sacn:" + "0a" * 16 + "|FOH Desk"
+BACKUP = "sacn:" + "0b" * 16 + "|Backup"
+
+
+def sacn(t_s, source, priority, extra=None):
+    f = levels(t_s, extra=extra)
+    return Frame(f.t_us, 1, f.slots, source=source, priority=priority)
+
+
+def test_a_desk_lost_while_its_backup_goes_on_is_a_gap_of_that_source():
+    """sACN main desk (priority 150) and a tracking backup (100) on universe 1; the desk stops
+    at 2 s and the backup carries the show to 6 s. The universe is never silent, so no gap was
+    reported: the desk's loss (the look jumping to the backup's after E1.31's 2.5 s) went unseen."""
+    frames = sorted([sacn(i / 20, DESK, 150) for i in range(41)] + [sacn(i / 20, BACKUP, 100) for i in range(121)],
+                    key=lambda f: f.t_us)
+    gap, = dmx_faults(*setup(frames), DmxConfig())
+    assert gap.kind == "dmx_gap" and (gap.start_s, gap.end_s) == pytest.approx((2.0, 6.0))
+    assert gap.measured == pytest.approx(4.0)
+    assert "universe 1 from sacn:FOH Desk (cid 0a0a" in gap.message and "other sources went on" in gap.message
+
+
+def test_a_source_back_after_a_silence_and_both_silent_together():
+    desk = [sacn(i / 20, DESK, 150) for i in range(41)] + [sacn(5 + i / 20, DESK, 150) for i in range(21)]
+    backup = [sacn(i / 20, BACKUP, 100) for i in range(121)]
+    found = dmx_faults(*setup(sorted(desk + backup, key=lambda f: f.t_us)), DmxConfig())
+    assert [(p.start_s, p.end_s) for p in found] == [pytest.approx((2.0, 5.0))]
+    # both stop: one universe silence, the desk's own silence inside it is not said twice
+    both = [f for f in desk + backup if f.t_us <= 2_000_000] + [sacn(4.0, DESK, 150), sacn(4.0, BACKUP, 100)]
+    gap, = dmx_faults(*setup(sorted(both, key=lambda f: f.t_us)), DmxConfig())
+    assert gap.message == "no DMX for 2.00 s (universe 1; limit 1 s)"
+
+
+def test_levels_of_a_losing_source_are_not_unpatched_data():
+    """A backup at priority 100 holds address 300 at 200; the desk at 150 wins and sends 0
+    there, so nothing reaches address 300: no unpatched data (the scan read every source's
+    frames as if each were the output). At equal priority the merge is HTP and it does."""
+    desk = [sacn(i / 20, DESK, 150) for i in range(40)]
+    backup = [sacn(i / 20, BACKUP, 100, extra={300: 200}) for i in range(40)]
+    found = dmx_faults(*setup(sorted(desk + backup, key=lambda f: f.t_us)), DmxConfig())
+    assert not [p for p in found if p.kind == "unpatched_data"]
+    backup = [sacn(i / 20, BACKUP, 150, extra={300: 200}) for i in range(40)]
+    found = dmx_faults(*setup(sorted(desk + backup, key=lambda f: f.t_us)), DmxConfig())
+    assert [p.kind for p in found] == ["unpatched_data"] and "addresses 300..300" in found[0].message
