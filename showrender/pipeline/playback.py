@@ -33,7 +33,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
-from showrender.errors import FormatError
+from showrender.errors import FormatError, NotMine
 from showrender.dmx.channels import channel_groups
 from showrender.dmx.model import BeamTarget, FixtureModel
 from showrender.model.show import Cue, Effect, Segment, Show
@@ -431,6 +431,10 @@ def open_timeline(path: Path):
             raise FormatError(path, None, "no such timeline file")
         try:
             return ShowrecReader(path)
+        except NotMine:
+            # named .showrec but not one by content (an empty file, a CSV or capture renamed):
+            # read by what it holds, as `timeline info` does, or refused with the formats tried
+            return load_timeline(path)
         except OSError as err:
             raise FormatError(path, None, f"cannot read: {err.strerror or err}") from None
     return load_timeline(path)
@@ -441,6 +445,8 @@ def load_timeline(path: Path) -> Timeline:
     from showrender.formats.registry import registry
 
     load_all()
+    if path.is_file() and path.stat().st_size == 0:  # nobody's format (as `timeline info` says)
+        raise FormatError(path, None, "file is empty (0 bytes), expected a timeline (.showrec, pcap, OLA show, CSV)")
     return registry("timeline").read(path)
 
 

@@ -213,3 +213,26 @@ def test_raw_channel_blocks_of_a_qlc_import_light_nothing(tmp_path, shared):
     assert not [p for p in problems if p["fixture"] in raw]
     # the cues where drawn fixtures are lit are still judged
     assert [p["cue"] for p in problems if p["kind"] == "dark_stage"] == ["3", "4", "5"]
+
+
+def test_a_recording_named_showrec_that_is_not_one(tmp_path, shared):
+    """A .showrec timeline was opened by the .showrec reader alone: an empty file, or OLA's
+    single_uni sample copied to act1.showrec (which `timeline info` reads by its content),
+    ended check (and render) in a NotMine traceback."""
+    sample = shared / "ola" / "examples" / "testdata" / "single_uni"
+    if not sample.is_file():
+        pytest.skip(f"OLA sample not found at {sample}")
+    rec = tmp_path / "recordings" / "act1.showrec"
+    rec.parent.mkdir(parents=True)
+    shutil.copyfile(sample, rec)
+    show = make_project(tmp_path, "", header=HEAD, extra="timeline: ../recordings/act1.showrec\n")
+    out = tmp_path / "r.json"
+    r = check(show, "--json", out, "--no-images")
+    assert r.exit_code in (0, 1), r.output
+    assert json.loads(out.read_text())["summary"]["frames"] == 191  # 19.062 s of OLA show at 10 fps
+    rec.write_bytes(b"")
+    r = check(show, "--no-images")
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    assert r.output.strip().endswith("act1.showrec: file is empty (0 bytes), expected a timeline "
+                                     "(.showrec, pcap, OLA show, CSV)"), r.output
+    assert r.output.count("\n") == 1
