@@ -2,7 +2,9 @@
 
 A move is "in black" when the fixture's output is at or below ``min_level``
 in the frame before or the frame of each change; anything else is live.
-Consecutive live frames of one fixture (within one cue) form one move; it
+Consecutive live frames of one fixture (within one cue) form one move, across
+frames where it holds still, lit, for under a second and across its own
+strobe's dark frames shorter than the strobe's period; it
 is reported when its beam turned by more than ``min_angle_deg`` in total,
 its colour changed by more than ``min_color_change`` (largest change of a
 linear RGB multiplier, normalised to a brightest multiplier of 1 so that a
@@ -55,6 +57,9 @@ def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | No
         return []
     levels = states.levels() if levels is None else levels
     dirs, color, gobo = _state_arrays(states, light_positions)
+    strobe = states.strobe_hz if states.strobe_hz is not None else np.zeros(states.index.shape, np.float32)
+    window = states.strobe_window()
+    fps_frames = max(1, int(round(states.fps)))
     cue_of = states.cue_of_frame()
     allowed = np.array([states.cues[k].cue in cfg.allow if k >= 0 else False for k in cue_of[1:]])
     out = []
@@ -74,12 +79,20 @@ def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | No
         angle = np.degrees(np.arccos(cos))
         dcol = np.abs(color[a] - color[b]).max(-1)
         dgobo = gobo[a] != gobo[b]
-        moving = cand & ((angle > 1e-3) | (dcol > 1e-6) | dgobo)
+        shifts = (angle > 1e-3) | (dcol > 1e-6) | dgobo
+        moving = cand & shifts
+        # One move goes on across frames where the fixture holds still, lit (its beam, colour
+        # and gobo unchanged, its intensity may change: a recording sampled faster than the
+        # desk sent it repeats frames, and a 32 Hz capture at 30 fps split one pan into a
+        # problem every few frames), for under a second, and across its own strobe's dark
+        # frames shorter than the strobe's period. Only the lit changes count in it.
+        still = lit & ~(changed & shifts)
+        joined = _join(moving, still, ~lit & (strobe[1:, x] > 0), fps_frames, window[1:])
         # frame i of ``moving`` is the change from frame i to i + 1: report at frame i + 1
-        for r0, r1 in frame_runs(moving, cue_of[1:]):
-            turn = float(angle[r0:r1].sum())
+        for r0, r1 in frame_runs(joined, cue_of[1:]):
+            turn = float(angle[r0:r1][moving[r0:r1]].sum())
             recolor = float(np.abs(color[b[r1 - 1]] - color[a[r0]]).max())
-            regobo = bool(dgobo[r0:r1].any())
+            regobo = bool((dgobo & moving)[r0:r1].any())
             what = []
             if turn > cfg.min_angle_deg:
                 what.append(f"beam turns {turn:.1f} deg")
@@ -101,4 +114,21 @@ def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | No
                 limit=cfg.min_angle_deg if turn > cfg.min_angle_deg else cfg.min_color_change,
                 frame=start, unit="deg" if turn > cfg.min_angle_deg else "rgb",
             ))
+    return out
+
+
+def _join(moving: np.ndarray, still: np.ndarray, strobe_dark: np.ndarray, pause: int,
+          window: np.ndarray) -> np.ndarray:
+    """``moving`` (C,) with the gaps between two of its runs filled where the gap is only
+    ``still`` frames (lit, unchanged) shorter than ``pause``, or ``still`` and ``strobe_dark``
+    frames (the fixture's own strobe between pulses) shorter than the strobe's ``window``."""
+    out = moving.copy()
+    on = np.flatnonzero(moving)
+    for g in np.flatnonzero(np.diff(on) > 1):
+        a, b = on[g] + 1, on[g + 1]  # the gap [a, b)
+        if still[a:b].all():
+            if b - a < pause:
+                out[a:b] = True
+        elif (still[a:b] | strobe_dark[a:b]).all() and b - a < int(window[a - 1:b + 1].max()):
+            out[a:b] = True
     return out
