@@ -28,6 +28,10 @@ def _state_arrays(states: ShowStates, light_positions: dict[str, tuple] | None):
     dirs[:, 2] = -1.0
     color = np.zeros((n, 3))
     gobo = np.zeros(n, dtype=np.int64)
+    # a DMX step of the brightest emitter, in the normalised colour: an 8-bit fade rounds each
+    # emitter by up to half a step, and the brightest one, which the others are divided by,
+    # by as much (an RGB fixture dimming by its emitters shifts hue by up to this much)
+    tol = np.zeros(n)
     names: dict[str | None, int] = {None: 0}
     for u, s in enumerate(states.states):
         if s.direction is not None:
@@ -41,8 +45,9 @@ def _state_arrays(states: ShowStates, light_positions: dict[str, tuple] | None):
         dirs[u] = d / max(np.linalg.norm(d), 1e-12)
         top = max(s.color)
         color[u] = [c / top for c in s.color] if top > 0 else s.color  # the hue: dimming by colour is no move
+        tol[u] = 1.0 / 255.0 / top if top > 0 else 0.0
         gobo[u] = names.setdefault(s.gobo, len(names))
-    return dirs, color, gobo
+    return dirs, color, gobo, tol
 
 
 def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | None = None,
@@ -56,7 +61,7 @@ def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | No
     if not cfg.enabled or states.frames < 2:
         return []
     levels = states.levels() if levels is None else levels
-    dirs, color, gobo = _state_arrays(states, light_positions)
+    dirs, color, gobo, tol = _state_arrays(states, light_positions)
     strobe = states.strobe_hz if states.strobe_hz is not None else np.zeros(states.index.shape, np.float32)
     window = states.strobe_window()
     fps_frames = max(1, int(round(states.fps)))
@@ -77,7 +82,7 @@ def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | No
             continue
         cos = np.clip((dirs[a] * dirs[b]).sum(-1), -1.0, 1.0)
         angle = np.degrees(np.arccos(cos))
-        dcol = np.abs(color[a] - color[b]).max(-1)
+        dcol = _color_change(color, tol, a, b)
         dgobo = gobo[a] != gobo[b]
         shifts = (angle > 1e-3) | (dcol > 1e-6) | dgobo
         moving = cand & shifts
@@ -91,7 +96,7 @@ def live_moves(states: ShowStates, cfg: LiveMovesConfig, levels: np.ndarray | No
         # frame i of ``moving`` is the change from frame i to i + 1: report at frame i + 1
         for r0, r1 in frame_runs(joined, cue_of[1:]):
             turn = float(angle[r0:r1][moving[r0:r1]].sum())
-            recolor = float(np.abs(color[b[r1 - 1]] - color[a[r0]]).max())
+            recolor = float(_color_change(color, tol, a[r0], b[r1 - 1]))
             regobo = bool((dgobo & moving)[r0:r1].any())
             what = []
             if turn > cfg.min_angle_deg:
@@ -132,3 +137,10 @@ def _join(moving: np.ndarray, still: np.ndarray, strobe_dark: np.ndarray, pause:
         elif (still[a:b] | strobe_dark[a:b]).all() and b - a < int(window[a - 1:b + 1].max()):
             out[a:b] = True
     return out
+
+
+def _color_change(color: np.ndarray, tol: np.ndarray, a, b):
+    """The largest change of the normalised colour between states ``a`` and ``b``, less what
+    rounding each to a DMX step can make (an 8-bit fade from black to (0, 14, 17) passes
+    (0, 1, 1), (0, 3, 4): its hue jumps by a quarter, and nothing moved)."""
+    return np.clip(np.abs(color[a] - color[b]) - (tol[a] + tol[b])[..., None], 0.0, None).max(-1)

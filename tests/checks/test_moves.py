@@ -62,3 +62,46 @@ def test_a_pause_under_a_second_joins_and_a_move_in_black_does_not():
     assert [round(p.measured, 3) for p in two] == [18.0, 18.0]
     long = live_moves(_states(pan + [pan[-1]] * 40 + more), LiveMovesConfig())
     assert len(long) == 2  # a hold of over a second: two moves
+
+
+def test_an_8_bit_rgb_fade_is_no_colour_move_and_a_crossfade_is():
+    """An RGB fixture without a dimmer fading up to (163, 163, 162) in DMX steps: its hue
+    (the colour over its brightest emitter) wobbles by a step of the dimmest, (13, 13, 12) at
+    5 %: 'colour changes by 0.07'. A crossfade from white to red is still a move."""
+    def rgb(dmx):
+        level = max(dmx) / 255
+        return {"s": LightState(intensity=1.0, color=tuple(v / 255 for v in dmx))} if level else {}
+
+    b = StatesBuilder(30, [FixtureInfo("s", "L1", 1.0)])
+    for k in range(53):
+        dmx = tuple(int(k / 52 * v + 0.5) for v in (163, 163, 162))
+        b.add(rgb(dmx), {"s": max(dmx) / 255})
+    assert not live_moves(b.build(), LiveMovesConfig())
+    b = StatesBuilder(30, [FixtureInfo("s", "L1", 1.0)])
+    for k in range(16):
+        b.add(rgb((255, int(255 * (1 - k / 15) + 0.5), int(255 * (1 - k / 15) + 0.5))), {"s": 1.0})
+    move, = live_moves(b.build(), LiveMovesConfig())
+    assert move.measured == pytest.approx(1.0, abs=0.01)
+
+
+def test_the_led_fades_of_a_real_qlc_workspace_are_not_colour_moves(tmp_path, shared):
+    """Lighting.qxw against the shared QLC+ library: its four Showtec LED Par 56 (RGB, no
+    dimmer) fade up from black in cues 1-3, each reported as 'moves live (colour changes by
+    0.04-0.06)'; cue 4 crossfades them from white to red, a colour move the check must keep."""
+    from click.testing import CliRunner
+
+    from showrender.cli.main import cli
+
+    ws = shared / "qlcplus-workspaces" / "Lighting.qxw"
+    if not ws.is_file():
+        pytest.skip(f"QLC+ workspace not found at {ws}")
+    show = tmp_path / "cues" / "lighting.yaml"
+    r = CliRunner().invoke(cli, ["show", "import-qxw", str(ws), "-o", str(show), "--venue", str(ROOT / "venues" / "demo"),
+                                 "--fixtures", str(shared / "libraries" / "qlcplus")])
+    assert r.exit_code == 0, r.output
+    from showrender.checks.show_input import load_for_check
+
+    _, _, states, _, config = load_for_check(show, allow_outside=True)
+    moves = live_moves(states, config.live_moves)
+    assert not [p for p in moves if p.cue in ("1", "2", "3")], [p.message for p in moves if p.cue in ("1", "2", "3")]
+    assert len([p for p in moves if p.cue == "4" and "colour changes by 0.9" in p.message]) == 4
