@@ -184,8 +184,9 @@ class TimelineSummary:
     Frames must come in time order per universe for the silences to be
     right (``Timeline.frames`` are; ``ShowrecReader.iter_time_ordered``
     gives them so). Times in the result are seconds since the recording's
-    first frame, the convention of every showrender output (plot, render,
-    CSV); ``first_frame_us`` says where that frame lies after the
+    first level frame (START code 0; the first frame when there is none),
+    the convention of every showrender output (plot, render, CSV);
+    ``first_frame_after_start_s`` says where that frame lies after the
     recording's start.
     """
 
@@ -300,7 +301,9 @@ class TimelineSummary:
     def result(self, source_names: dict[str, str] | None = None) -> dict:
         """JSON-ready data; ``source_names`` maps a source id to the name
         the packets carry (sACN), shown instead of the bare id."""
-        t0 = self.t_first or 0
+        # the first level frame, where a render of the recording starts (an RDM, text or sACN
+        # per-address-priority packet before it is no time 0); else the first frame
+        t0 = min((span[0] for span in self._span.values()), default=self.t_first or 0)
         names = source_names or {}
 
         def s(t_us: int) -> float:

@@ -29,7 +29,8 @@ def plot_channels(tl: Timeline, channels: list[tuple[int, int]], out: str | Path
     import matplotlib.pyplot as plt
     from matplotlib.colors import to_hex
 
-    t0 = min((f.t_us for f in tl.frames), default=0)
+    # the first level frame, as timeline info and a render count (an RDM or text packet before it is no 0)
+    t0 = min((f.t_us for f in tl.frames if f.is_levels), default=min((f.t_us for f in tl.frames), default=0))
     by_universe: dict[int, list] = {}
     for f in tl.frames:
         if f.is_levels:

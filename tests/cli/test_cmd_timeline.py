@@ -354,3 +354,42 @@ def test_import_and_export_never_replace_a_file_without_force(tmp_path):
     assert len(read_showrec(night).frames) == 24
     # a file written back onto itself keeps what it holds: allowed
     assert run("export", night, "-o", night).exit_code == 0 and len(read_showrec(night).frames) == 24
+
+
+def test_a_non_level_frame_before_the_levels_is_not_time_0(tmp_path):
+    """An sACN per-address-priority packet (START code 0xDD) 1.5 s before the first level
+    frame: timeline info and plot counted seconds from it, while a render (and check, and the
+    CSV export) count from the first level frame, so every time info printed was 1.5 s late."""
+    from showrender.plot.timeline import plot_channels
+
+    frames = [Frame(2_000_000, 1, bytes([100] * 4), start_code=0xDD, source="sacn:aa|Desk", priority=100)]
+    frames += [Frame(3_500_000 + i * 25_000, 1, bytes([i % 256, 3]), source="sacn:aa|Desk", priority=100)
+               for i in range(80)]
+    path = tmp_path / "dd.showrec"
+    write_showrec(Timeline(frames=frames, gaps=[Gap(4_500_000, 6_000_000, 1, "unplugged")]), path)
+    info = json.loads(run("info", path, "--json").output)
+    u = info["universes"][0]
+    assert u["first_s"] == 0.0 and u["last_s"] == pytest.approx(79 * 0.025)  # was 1.5 .. 3.475
+    assert info["first_frame_after_start_s"] == pytest.approx(3.5)
+    assert info["gaps"][0]["start_s"] == pytest.approx(1.0)
+    csv_path = tmp_path / "dd.csv"
+    assert run("export", path, "-o", csv_path).exit_code == 0
+    assert csv_path.read_text().splitlines()[1].startswith("0.000000,1,")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    captured = {}
+    real_savefig = plt.Figure.savefig
+
+    def keep(fig, *a, **k):
+        captured["x0"] = min(line.get_xdata()[0] for ax in fig.axes for line in ax.get_lines())
+        return real_savefig(fig, *a, **k)
+
+    plt.Figure.savefig = keep
+    try:
+        plot_channels(read_showrec(path), [(1, 1)], tmp_path / "p.png")
+    finally:
+        plt.Figure.savefig = real_savefig
+    assert captured["x0"] == 0.0
