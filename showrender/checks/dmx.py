@@ -209,7 +209,13 @@ class DmxScan:
         silences = [x for x in silences if not isinstance(x[2], tuple) or not any(
             tag == x[2][0] and a <= x[0] and x[1] <= b for a, b, tag in whole)]
         for g in self.markers:
-            silences.append((sec(g.start_us), sec(g.end_us), g.universe if g.universe is not None else "all"))
+            # the show starts at the first level frame: a marker before it (the recorder waiting
+            # for a widget plugged in later) is no gap of the show, and none starts before 0
+            a, b = max(0.0, sec(g.start_us)), sec(g.end_us)
+            if self.t0 is not None:
+                b = min(b, end)
+            if b > a:
+                silences.append((a, b, g.universe if g.universe is not None else "all"))
         for a, b, group in _merge(silences):
             # measured: the longest one silence (the group's span is not one: DMX came on some
             # universe during it)

@@ -182,3 +182,15 @@ def test_levels_of_a_losing_source_are_not_unpatched_data():
     backup = [sacn(i / 20, BACKUP, 150, extra={300: 200}) for i in range(40)]
     found = dmx_faults(*setup(sorted(desk + backup, key=lambda f: f.t_us)), DmxConfig())
     assert [p.kind for p in found] == ["unpatched_data"] and "addresses 300..300" in found[0].message
+
+
+def test_a_gap_marker_before_the_first_frame_is_no_gap_of_the_show():
+    """A USB widget plugged in 3 s after the recorder started (its marker 1.0-4.0 s), the first
+    frame at 4.96 s, the show's time 0: the marker was an error 'no DMX for 3.00 s' at
+    -3.96..-0.96 s (the table printed 0:00.000-0:00.000). One across time 0 starts there."""
+    frames = [Frame(4_960_000 + i * 25_000, 1, levels(0).slots) for i in range(200)]
+    _, patch, models = setup([])
+    assert dmx_faults(Timeline(frames=frames, gaps=[Gap(1_000_000, 4_000_000, None, "usb")]), patch, models,
+                      DmxConfig()) == []
+    gap, = dmx_faults(Timeline(frames=frames, gaps=[Gap(4_000_000, 6_960_000, 1, "usb")]), patch, models, DmxConfig())
+    assert (gap.start_s, gap.end_s) == pytest.approx((0.0, 2.0))
