@@ -35,7 +35,7 @@ from showrender.checks.states import ShowStates
 from showrender.dmx.channels import channels_in_mode
 from showrender.dmx.model import FixtureModel
 from showrender.model.patch import PatchedFixture
-from showrender.model.timeline import MAX_SLOTS, Frame, Gap, merge_state, source_label
+from showrender.model.timeline import MAX_SLOTS, Frame, Gap, live_sources, source_label, top_priority
 
 
 def _merge(intervals: list[tuple[float, float, object]]) -> list[tuple[float, float, list]]:
@@ -171,7 +171,7 @@ class DmxScan:
             # several sources: what the universe outputs is their merge (E1.31 priority, then
             # highest takes precedence), as playback plays it; a losing source's levels never
             # reach a fixture
-            slots = merge_state(u.latest.values(), f.t_us).levels.get(f.universe, b"")
+            slots = _merged(u.latest.values(), f.t_us)
         if len(slots) > u.longest:
             u.longest = len(slots)
         value = int.from_bytes(slots.ljust(MAX_SLOTS, b"\0")[:MAX_SLOTS], "big")
@@ -257,6 +257,20 @@ class DmxScan:
             if fx.id in self.reserved:
                 out += self.reserved[fx.id].problems(cue_at)
         return out
+
+
+def _merged(latest, t_us: int) -> bytes:
+    """One universe's output from its sources' latest frames, as ``merge_state`` merges them
+    (the same sources: live, highest priority; equal ones highest-takes-precedence per slot),
+    the per-slot maximum in numpy (merge_state's map over 512 slots cost 70 us a frame)."""
+    best = live_sources(latest, t_us)
+    if not best:
+        return b""
+    best = top_priority(best)
+    if len(best) == 1:
+        return best[0].slots
+    n = max(len(f.slots) for f in best)
+    return np.maximum.reduce([np.frombuffer(f.slots.ljust(n, b"\0"), dtype=np.uint8) for f in best]).tobytes()
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -152,8 +152,7 @@ def merge_state(frames: Iterable[Frame], t_us: int) -> DmxState:
         if len(fs) == 1:  # one source, the common case: called once per rendered frame
             levels[u], winner[u] = fs[0].slots, fs[0].source
             continue
-        top = max(100 if f.priority is None else f.priority for f in fs)
-        best = [f for f in fs if (100 if f.priority is None else f.priority) == top]
+        best = top_priority(fs)
         if len(best) == 1:
             levels[u], winner[u] = best[0].slots, best[0].source
             continue
@@ -161,6 +160,19 @@ def merge_state(frames: Iterable[Frame], t_us: int) -> DmxState:
         levels[u] = bytes(map(max, *(f.slots.ljust(n, b"\0") for f in best)))  # HTP per slot
         winner[u] = "+".join(sorted(f.source for f in best))
     return DmxState(t_us, levels, winner)
+
+
+def top_priority(frames: list[Frame]) -> list[Frame]:
+    """Of one universe's live sources (their latest frames), those :func:`merge_state` merges:
+    the highest priority (no priority counts as 100)."""
+    top = max(100 if f.priority is None else f.priority for f in frames)
+    return [f for f in frames if (100 if f.priority is None else f.priority) == top]
+
+
+def live_sources(frames: Iterable[Frame], t_us: int) -> list[Frame]:
+    """Of one universe's sources (their latest level frames), those still heard at ``t_us``
+    (an sACN source silent for more than 2.5 s has dropped out; others never do)."""
+    return [f for f in frames if f.priority is None or t_us - f.t_us <= SACN_SOURCE_TIMEOUT_US]
 
 
 def sorted_frames(frames: Iterable[Frame]) -> list[Frame]:

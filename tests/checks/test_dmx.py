@@ -194,3 +194,16 @@ def test_a_gap_marker_before_the_first_frame_is_no_gap_of_the_show():
                       DmxConfig()) == []
     gap, = dmx_faults(Timeline(frames=frames, gaps=[Gap(4_000_000, 6_960_000, 1, "usb")]), patch, models, DmxConfig())
     assert (gap.start_s, gap.end_s) == pytest.approx((0.0, 2.0))
+
+
+def test_the_scans_merge_is_merge_states():
+    import random
+
+    from showrender.checks.dmx import _merged
+    from showrender.model.timeline import merge_state
+
+    rng = random.Random(0)
+    for _ in range(2000):
+        fs = [Frame(rng.randrange(0, 5_000_000), 1, bytes(rng.randrange(256) for _ in range(rng.randrange(20))),
+                    source=f"s{k}", priority=rng.choice([None, 50, 100, 150])) for k in range(rng.randrange(1, 4))]
+        assert _merged(fs, 5_000_000) == merge_state(fs, 5_000_000).levels.get(1, b""), fs
