@@ -8,8 +8,9 @@
 - ``unpatched_data``: non-zero levels on addresses no patched fixture
   occupies (one problem per run of addresses).
 - ``reserved_value``: a fixture channel at a value its profile reserves: a
-  range of type ``NoFunction`` that lies between two functional ranges or
-  whose comment says "reserved", or a value no capability covers.
+  range of type ``NoFunction`` that lies between two functional ranges (unless
+  its comment names a state, ``Open``: the wheel or prism out) or whose comment
+  says "reserved", or a value no capability covers.
   ``NoFunction`` at either end of a channel is the usual "off" (prism out,
   no effect) and is fine.
 - ``no_data``: a patched fixture whose universe never appears, or whose
@@ -283,6 +284,15 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(starts, ends)]
 
 
+_NOTHING = ("reserved", "unused", "not used", "no function", "nothing", "undefined", "n/a")
+
+
+def _names_a_state(comment: str) -> bool:
+    """A NoFunction range the profile names (``Open``, ``No prism``, ``Stop``): a state the
+    fixture is in on purpose, not a value it reserves; one said to be nothing is not."""
+    return bool(comment) and not any(word in comment for word in _NOTHING)
+
+
 def reserved_ranges(model: FixtureModel) -> dict[str, list[tuple[int, int, str]]]:
     """Per channel key of the fixture's mode: reserved ranges (lo, hi, why) at the mode's resolution,
     including the holes no capability covers."""
@@ -299,7 +309,8 @@ def reserved_ranges(model: FixtureModel) -> dict[str, list[tuple[int, int, str]]
             if lo > expect:
                 bad.append((expect, lo - 1, "not covered by the profile"))
             inner = 0 < i < len(ranges) - 1
-            if cap.type == "NoFunction" and (inner or "reserved" in cap.comment.lower()):
+            said = cap.comment.strip().lower()
+            if cap.type == "NoFunction" and ("reserved" in said or (inner and not _names_a_state(said))):
                 bad.append((lo, hi, f"NoFunction{' (' + cap.comment + ')' if cap.comment else ''}"))
             expect = max(expect, hi + 1)
         if expect <= top:

@@ -207,3 +207,24 @@ def test_the_scans_merge_is_merge_states():
         fs = [Frame(rng.randrange(0, 5_000_000), 1, bytes(rng.randrange(256) for _ in range(rng.randrange(20))),
                     source=f"s{k}", priority=rng.choice([None, 50, 100, 150])) for k in range(rng.randrange(1, 4))]
         assert _merged(fs, 5_000_000) == merge_state(fs, 5_000_000).levels.get(1, b""), fs
+
+
+def test_a_no_function_range_named_open_is_no_reserved_value(shared):
+    """OFL's Varytec Hero Spot 230 prism: 0-7 NoFunction 'Open', 8-99 circular prism,
+    100-130 NoFunction 'Open', 131-255 linear prism. 100-130 is the prism out between two
+    prisms (the MAC Viper's animation wheel has the same 'Open' at 21-30): it was a
+    reserved_value warning whenever a desk parked the prism there."""
+    path = shared / "ofl" / "fixtures" / "varytec" / "hero-spot-230.json"
+    if not path.is_file():
+        pytest.skip(f"OFL fixture not found at {path}")
+    model = FixtureModel(load_profile(path), "18-channel")
+    key = next(k for k, ch in model.profile.channels.items() if ch.name == "Prism")
+    assert not any(lo == 100 for lo, _, _ in reserved_ranges(model).get(key, []))
+    offset = model.mode.bytes_of(key)[0]
+    patch = [PatchedFixture("hero", str(path), 1, 1)]
+    frames = [levels(i / 10, 0, {offset + 1: 115}) for i in range(10)]
+    assert not [p for p in dmx_faults(Timeline(frames=frames), patch, {"hero": model}, DmxConfig())
+                if p.kind == "reserved_value" and "Prism" in p.message]
+    # the uncommented and 'Reserved' ones stay reserved (the VL2500 Wash's control 172-248)
+    wash = FixtureModel(load_profile("vari-lite/vl2500-wash"))
+    assert any(lo == 172 for r in reserved_ranges(wash).values() for lo, _, _ in r)
