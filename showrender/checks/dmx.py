@@ -321,7 +321,8 @@ def reserved_ranges(model: FixtureModel) -> dict[str, list[tuple[int, int, str]]
 
 
 class _ReservedScan:
-    """One fixture's reserved values, frame by frame (a frame equal to the last is skipped)."""
+    """One fixture's reserved values, frame by frame (a frame equal to the last is not read
+    again; it only extends the last time of the values it holds)."""
 
     def __init__(self, fx: PatchedFixture, model: FixtureModel, table: dict[str, list[tuple[int, int, str]]]):
         self.fx, self.model, self.table = fx, model, table
@@ -329,12 +330,16 @@ class _ReservedScan:
         self.n = model.mode.footprint
         self.seen: dict[tuple[str, int], list] = {}  # (channel, range start) -> [first t, last t, value, why, hi]
         self.last: bytes | None = None
+        self.active: list[list] = []  # the hits of the last chunk read
 
     def add(self, slots: bytes, t: float) -> None:
         chunk = slots[self.fx.address - 1: self.fx.address - 1 + self.n]
         if chunk == self.last:
+            for hit in self.active:  # held there: the last time goes on (it stayed at 0.0-0.0)
+                hit[1] = t
             return
         self.last = chunk
+        self.active = []
         for key, offs in self.offsets.items():
             if max(offs) >= len(chunk):
                 continue
@@ -345,6 +350,7 @@ class _ReservedScan:
                 if lo <= v <= hi:
                     hit = self.seen.setdefault((key, lo), [t, t, v, why, hi])
                     hit[1] = t
+                    self.active.append(hit)
 
     def problems(self, cue_at) -> list[Problem]:
         out = []

@@ -228,3 +228,15 @@ def test_a_no_function_range_named_open_is_no_reserved_value(shared):
     # the uncommented and 'Reserved' ones stay reserved (the VL2500 Wash's control 172-248)
     wash = FixtureModel(load_profile("vari-lite/vl2500-wash"))
     assert any(lo == 172 for r in reserved_ranges(wash).values() for lo, _, _ in r)
+
+
+def test_a_reserved_value_held_is_dated_to_its_last_frame():
+    """The VL2500 Wash's control channel parked at 200 (reserved 172-248) for 9.9 s: the scan
+    skips a frame equal to the last, and so never moved the last time: '0.0-0.0 s'."""
+    model = FixtureModel(load_profile("vari-lite/vl2500-wash"))
+    (key, _), = [(k, r) for k, r in reserved_ranges(model).items() if any(lo == 172 for lo, _, _ in r)]
+    offset = model.mode.bytes_of(key)[0]
+    patch = [PatchedFixture("w", "vari-lite/vl2500-wash", 1, 1)]
+    frames = [levels(i / 10, 0, {offset + 1: 200}) for i in range(100)] + [levels(10.0, 0, {offset + 1: 10})]
+    found, = [p for p in dmx_faults(Timeline(frames=frames), patch, {"w": model}, DmxConfig()) if p.kind == "reserved_value"]
+    assert (found.start_s, found.end_s) == (0.0, pytest.approx(9.9))
