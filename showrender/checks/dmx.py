@@ -249,6 +249,12 @@ class DmxScan:
                 why = f"universe {fx.universe} never appears in the DMX"
             elif u.longest < fx.address - 1 + n:
                 why = f"universe {fx.universe} frames have at most {u.longest} slots, the fixture needs {fx.address - 1 + n}"
+                got = u.longest - (fx.address - 1)
+                if got > 0:  # a short frame covers part of its footprint (OLA's partial_frames)
+                    out.append(Problem("no_data", cfg.severity, None, 0.0, end,
+                                       f"{fx.id} receives only its first {got} of {n} channels: {why}",
+                                       fixture=fx.id, unit=""))
+                    continue
             else:
                 continue
             out.append(Problem("no_data", cfg.severity, None, 0.0, end, f"{fx.id} never receives data: {why}",

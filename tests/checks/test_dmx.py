@@ -240,3 +240,14 @@ def test_a_reserved_value_held_is_dated_to_its_last_frame():
     frames = [levels(i / 10, 0, {offset + 1: 200}) for i in range(100)] + [levels(10.0, 0, {offset + 1: 10})]
     found, = [p for p in dmx_faults(Timeline(frames=frames), patch, {"w": model}, DmxConfig()) if p.kind == "reserved_value"]
     assert (found.start_s, found.end_s) == (0.0, pytest.approx(9.9))
+
+
+def test_a_fixture_a_short_frame_covers_in_part_is_told_so_on_the_ola_sample(shared):
+    """OLA's partial_frames: frames of 18, 28 and 20 slots. A fixture at 20..38 gets its first
+    9 channels; it was told it 'never receives data'."""
+    tl = _ola(shared, "partial_frames")
+    patch = [PatchedFixture("spot2", "generic/moving-spot", 1, 20), PatchedFixture("spot3", "generic/moving-spot", 1, 39)]
+    models = {fx.id: FixtureModel(load_profile("generic/moving-spot")) for fx in patch}
+    found = {p.fixture: p.message for p in dmx_faults(tl, patch, models, DmxConfig()) if p.kind == "no_data"}
+    assert found["spot2"].startswith("spot2 receives only its first 9 of 19 channels: universe 1 frames have at most 28")
+    assert found["spot3"].startswith("spot3 never receives data")
