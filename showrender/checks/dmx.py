@@ -1,6 +1,6 @@
 """DMX faults of a recording (or of a cue list's playback) against the patch.
 
-- ``dmx_gap``: a universe silent for more than ``max_gap_s`` (no level
+- ``dmx_gap``: a patched universe silent for more than ``max_gap_s`` (no level
   frame), from the show's start, between frames, and the recorder's own gap
   markers; overlapping silences of several universes are one problem. In a
   universe fed by several sources, a source silent while the others went on
@@ -217,6 +217,10 @@ class DmxScan:
                 b = min(b, end)
             if b > a:
                 silences.append((a, b, g.universe if g.universe is not None else "all"))
+        # a universe no fixture is patched on plays no part in the show: its silence (another
+        # desk's house lights stopping) is no fault of it; its levels are unpatched_data below
+        used = {fx.universe for fx in patch}
+        silences = [x for x in silences if (x[2][0] if isinstance(x[2], tuple) else x[2]) in used or x[2] == "all"]
         for a, b, group in _merge(silences):
             # measured: the longest one silence (the group's span is not one: DMX came on some
             # universe during it)

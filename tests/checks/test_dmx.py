@@ -122,6 +122,8 @@ def test_overlapping_silences_of_two_universes_say_each_one_on_the_ola_sample(sh
     6.63, 7.38, 8.40 and 9.39 s: not 'no DMX for 10.07 s (universe 1, 3)'."""
     tl = _ola(shared, "multiple_unis")
     _, patch, models = setup([])
+    patch.append(PatchedFixture("dim3", "generic/dimmer", 3, 1))
+    models["dim3"] = models["dim1"]
     gaps = [p for p in dmx_faults(tl, patch, models, DmxConfig(), end_s=10.433) if p.kind == "dmx_gap"]
     assert len(gaps) == 1
     gap = gaps[0]
@@ -251,3 +253,18 @@ def test_a_fixture_a_short_frame_covers_in_part_is_told_so_on_the_ola_sample(sha
     found = {p.fixture: p.message for p in dmx_faults(tl, patch, models, DmxConfig()) if p.kind == "no_data"}
     assert found["spot2"].startswith("spot2 receives only its first 9 of 19 channels: universe 1 frames have at most 28")
     assert found["spot3"].startswith("spot3 never receives data")
+
+
+def test_a_universe_no_fixture_uses_is_no_gap_on_the_ola_sample(shared):
+    """multiple_unis with the patch on universe 1 only: universe 3 (its levels stop at 3.305 s)
+    plays no part in the show, but its silence was an error that failed the check; its levels
+    are still unpatched data."""
+    tl = _ola(shared, "multiple_unis")
+    _, patch, models = setup([])
+    found = dmx_faults(tl, patch, models, DmxConfig(), end_s=10.433)
+    gaps = [p for p in found if p.kind == "dmx_gap"]
+    assert [p.message for p in gaps] == ["no DMX for 6.27 s (universe 1; limit 1 s)",
+                                         "no DMX for 1.02 s (universe 1; limit 1 s)",
+                                         "no DMX for 1.02 s (universe 1; limit 1 s)"]
+    assert "universe 3 addresses 1..2 carry levels but no fixture is patched there" in [
+        p.message for p in found if p.kind == "unpatched_data"]
