@@ -44,9 +44,11 @@ class SequenceTracker:
                 return SequenceVerdict(False, 0, True)
             self.last[stream] = seq
             return SequenceVerdict(True, diff - 1)
-        self.last[stream] = seq
         if diff > 128:
+            # a late packet: kept, counted, but the stream goes on from the newest one (5, 6,
+            # 4, 7 lost nothing; taking 4 as the last counted 5 and 6 lost at 7)
             return SequenceVerdict(True, 0, True)
+        self.last[stream] = seq
         # Art-Net wraps 255 -> 1, skipping 0
         return SequenceVerdict(True, max(0, diff - 1 - (1 if seq < last else 0)))
 

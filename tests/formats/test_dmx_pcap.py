@@ -177,3 +177,16 @@ def test_not_mine_and_unknown_link(tmp_path):
     path.write_bytes(capture([(0.0, b"\x00" * 40)], linktype=147))
     with pytest.raises(FormatError, match="x.pcap: linktype: link layer 147"):
         read_dmx_pcap(path)
+
+
+def test_a_late_artnet_packet_loses_nothing(tmp_path):
+    """250, 251, 249 (late), 252 ... 255, 254 (late), then the wrap to 1, 2: nothing is lost,
+    two packets came out of order. The late packet was taken as the stream's last, so 252
+    counted 250 and 251 lost, and 1 counted 255 (2 in all)."""
+    seqs = [250, 251, 249, 252, 253, 254, 255, 254, 1, 2]
+    packets = [(i * 0.02, frame_for(1, ipv4(build_artdmx(0, bytes(2), sequence=s)))) for i, s in enumerate(seqs)]
+    path = tmp_path / "late.pcap"
+    path.write_bytes(capture(packets))
+    tl = read_dmx_pcap(path)
+    assert len(tl.frames) == 10  # Art-Net frames are all kept
+    assert tl.totals() == {"out_of_order": 2}
