@@ -73,17 +73,19 @@ def _gap_message(group: list[tuple[float, float, object]], limit: float) -> str:
     return f"no DMX on {'; '.join(parts)} (limit {limit:g} s)"
 
 
-def level_frames(timeline) -> tuple[Iterator[Frame], list[Gap]]:
-    """The level frames of a recording in time order, and its gap markers: a
+def level_frames(timeline) -> tuple[Iterator[Frame], list[Gap], list]:
+    """The level frames of a recording in time order, its gap markers and its counts: a
     :class:`Timeline` in memory, or a ``.showrec`` reader streamed block by block
-    (its markers are gathered as the blocks are read: complete once the frames are)."""
+    (its markers and counts are gathered as the blocks are read: complete once the frames are)."""
     from showrender.formats.showrec import ShowrecReader
     from showrender.pipeline.playback import time_ordered
 
     if isinstance(timeline, ShowrecReader):
         gaps: list[Gap] = []
-        return (f for f in time_ordered(timeline, gaps) if f.is_levels), gaps
-    return iter(sorted((f for f in timeline.frames if f.is_levels), key=lambda f: f.t_us)), list(timeline.gaps)
+        counts: list = []
+        return (f for f in time_ordered(timeline, gaps, counts) if f.is_levels), gaps, counts
+    return (iter(sorted((f for f in timeline.frames if f.is_levels), key=lambda f: f.t_us)), list(timeline.gaps),
+            list(timeline.counts))
 
 
 @dataclass
@@ -114,11 +116,11 @@ def dmx_faults(timeline, patch: list[PatchedFixture], models: dict[str, FixtureM
         return timeline.finish(cue_at, end_s)
     if not cfg.enabled:
         return []
-    frames, markers = level_frames(timeline)
+    frames, markers, counts = level_frames(timeline)
     scan = DmxScan(patch, models, cfg)
     for f in frames:
         scan.add(f)
-    scan.markers = markers
+    scan.markers, scan.counts = markers, counts
     return scan.finish(cue_at, end_s)
 
 
@@ -143,6 +145,7 @@ class DmxScan:
         self._frames_at: dict = {}  # (universe, source) -> the universe's frame count at its last frame
         self.t0: int | None = None
         self.markers: list[Gap] = []
+        self.counts: list = []  # the recording's counts: an sACN source's stream-terminated ones
 
     def add(self, f: Frame) -> None:
         """The next level frame of the recording (times must not go back)."""
@@ -205,6 +208,12 @@ class DmxScan:
                 if u.final_s - heard > cfg.max_gap_s:
                     silences.append((heard, u.final_s, (number, source)))
         silences += self.source_silences
+        # an sACN source that said goodbye (E1.31 Stream_Terminated, sent as its last packets:
+        # a desk handing over on purpose) stopped, it was not lost; the count has no source,
+        # so a termination on its universe within 2.5 s of its last frame stands for it
+        ends = [(sec(c.t_us), c.universe) for c in self.counts if c.name == "sacn_terminated"]
+        silences = [x for x in silences if not isinstance(x[2], tuple) or not any(
+            u == x[2][0] and x[0] - 1e-6 <= t <= x[0] + 2.5 for t, u in ends)]
         # a source's silence inside its universe's own silence is that silence: said once
         whole = [(a, b, tag) for a, b, tag in silences if not isinstance(tag, tuple)]
         silences = [x for x in silences if not isinstance(x[2], tuple) or not any(

@@ -164,6 +164,7 @@ def show_states(prep, progress=None, dmx=None) -> tuple[ShowStates, object]:
         prep.source.drain()
         prep.source.tap = None
         scan.markers = prep.source.gaps
+        scan.counts = prep.source.counts
     result = builder.build(cue_spans(prep.segments))
     result.warnings = list(prep.warnings)
     if show.cues:

@@ -317,9 +317,10 @@ class TimelineSampler:
         self.timeline = timeline
         self.tap: Callable[[Frame], None] | None = None
         self.gaps: list = [] if isinstance(timeline, ShowrecReader) else list(getattr(timeline, "gaps", ()))
+        self.counts: list = [] if isinstance(timeline, ShowrecReader) else list(getattr(timeline, "counts", ()))
         if isinstance(timeline, ShowrecReader):
             reader = timeline
-            self._open = lambda: (f for f in time_ordered(reader, self._pass_gaps()) if f.is_levels)
+            self._open = lambda: (f for f in time_ordered(reader, self._pass_gaps(), self._pass_counts()) if f.is_levels)
             first = next((f for f in time_ordered(reader) if f.is_levels), None)
             self.t0 = first.t_us if first is not None else 0
             self.t_end = max((f.t_us for f in _last_level_frames(reader)), default=self.t0)
@@ -334,6 +335,10 @@ class TimelineSampler:
     def _pass_gaps(self) -> list:
         self.gaps = []  # a new pass gathers the markers again
         return self.gaps
+
+    def _pass_counts(self) -> list:
+        self.counts = []  # and the counts (an sACN source's stream-terminated, ...)
+        return self.counts
 
     def _restart(self) -> None:
         self._frames = self._open()
@@ -370,11 +375,11 @@ class TimelineSampler:
             self._pending = next(self._frames, None)
 
 
-def time_ordered(reader, gaps: list | None = None) -> Iterator[Frame]:
+def time_ordered(reader, gaps: list | None = None, counts: list | None = None) -> Iterator[Frame]:
     """Every frame of a ``.showrec`` in time order, decoding blocks lazily (and each
     block's gap markers into ``gaps``, when given): ``ShowrecReader.iter_time_ordered``,
     the one implementation, which ``timeline info`` streams through too."""
-    return reader.iter_time_ordered(gaps)
+    return reader.iter_time_ordered(gaps, counts)
 
 
 def _last_level_frames(reader) -> list[Frame]:

@@ -268,3 +268,27 @@ def test_a_universe_no_fixture_uses_is_no_gap_on_the_ola_sample(shared):
                                          "no DMX for 1.02 s (universe 1; limit 1 s)"]
     assert "universe 3 addresses 1..2 carry levels but no fixture is patched there" in [
         p.message for p in found if p.kind == "unpatched_data"]
+
+
+def test_a_desk_that_terminates_its_stream_hands_over_and_is_not_lost(tmp_path):
+    """E1.31 Stream_Terminated: the desk says goodbye with its last packets (a handover to the
+    backup on purpose). The capture import and the recorder count it (sacn_terminated, per
+    universe); the desk's silence after it is no gap, streamed from a .showrec or read whole."""
+    from showrender.formats.showrec import ShowrecReader, ShowrecWriter
+    from showrender.model.timeline import Count
+
+    frames = sorted([sacn(i / 20, DESK, 150) for i in range(41)] + [sacn(i / 20, BACKUP, 100) for i in range(121)],
+                    key=lambda f: f.t_us)
+    bye = Count(2_020_000, "sacn_terminated", 1, 1)
+    tl, patch, models = setup(frames)
+    tl.counts = [bye]
+    assert dmx_faults(tl, patch, models, DmxConfig()) == []
+    path = tmp_path / "handover.showrec"
+    with ShowrecWriter(path, flush_interval_s=None) as w:
+        for f in frames:
+            w.add_frame(f)
+        w.add_count(bye)
+    with ShowrecReader(path) as reader:
+        assert dmx_faults(reader, patch, models, DmxConfig()) == []
+    tl.counts = [Count(5_000_000, "sacn_terminated", 1, 1)]  # a termination long after: the desk was lost
+    assert [p.kind for p in dmx_faults(tl, patch, models, DmxConfig())] == ["dmx_gap"]

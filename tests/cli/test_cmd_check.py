@@ -236,3 +236,31 @@ def test_a_recording_named_showrec_that_is_not_one(tmp_path, shared):
     assert r.output.strip().endswith("act1.showrec: file is empty (0 bytes), expected a timeline "
                                      "(.showrec, pcap, OLA show, CSV)"), r.output
     assert r.output.count("\n") == 1
+
+
+def test_a_desk_handing_over_to_its_backup_in_a_recording(tmp_path):
+    """check streams a .showrec once (the sampler's pass feeds the DMX scan): a desk lost
+    while its backup goes on is a dmx_gap; one that terminated its stream handed over."""
+    from showrender.formats.showrec import ShowrecWriter
+    from showrender.model.timeline import Count
+
+    slots = bytearray(512)
+    slots[0:2] = b"\xff\xff"
+    desk, backup = "sacn:" + "0a" * 16 + "|FOH Desk", "sacn:" + "0b" * 16 + "|Backup"
+    frames = sorted([Frame(int(i * 5e4), 1, bytes(slots), source=desk, priority=150) for i in range(41)]
+                    + [Frame(int(i * 5e4), 1, bytes(slots), source=backup, priority=100) for i in range(121)],
+                    key=lambda f: f.t_us)
+    rec = tmp_path / "recordings" / "h.showrec"
+    rec.parent.mkdir(parents=True)
+    show = make_project(tmp_path, "", header=HEAD, extra="timeline: ../recordings/h.showrec\n")
+    out = tmp_path / "r.json"
+    for bye, want in (([], 1), ([Count(2_020_000, "sacn_terminated", 1, 1)], 0)):
+        with ShowrecWriter(rec, flush_interval_s=None) as w:
+            for f in frames:
+                w.add_frame(f)
+            for c in bye:
+                w.add_count(c)
+        check(show, "--json", out, "--no-images")
+        gaps = [p for p in json.loads(out.read_text())["problems"] if p["kind"] == "dmx_gap"]
+        assert len(gaps) == want, gaps
+        rec.unlink()
