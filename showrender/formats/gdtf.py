@@ -41,7 +41,7 @@ import re
 import zipfile
 import zlib
 from collections import OrderedDict, defaultdict, deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -96,6 +96,7 @@ _SUB = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "CYAN": "Cyan", "MAGENTA": "
 
 _OPEN_WORDS = re.compile(r"\b(open|on|hole|no\s*function|no\s*strobe|strobe\s*off|empty)\b", re.I)
 _CLOSED_WORDS = re.compile(r"\b(closed?|off|blackout|dark)\b", re.I)
+_PRISM_OUT = re.compile(r"\b(open|hole|no\s*prism|prism\s*(off|out)|empty|no\s*function)\b", re.I)
 _STROBE_WORDS = re.compile(r"puls|strob|random|flash|fps|hz\b|slow|fast|ramp|lightning|burst", re.I)
 
 
@@ -287,6 +288,18 @@ class _Dmx:
     byte_count: int = 1
 
 
+def _part_of(cap: Capability, a: int, b: int) -> Capability:
+    """``cap`` over the part ``a``..``b`` of its DMX range, its ranged numbers taken at the part's ends."""
+    lo, hi = cap.dmx_range
+    props = {}
+    for key, (ea, eb) in cap.props.items():
+        if ea.number is not None and eb.number is not None and ea.unit == eb.unit and hi > lo:
+            at = [ea.number + (eb.number - ea.number) * (v - lo) / (hi - lo) for v in (a, b)]
+            ea, eb = Entity(at[0], ea.unit), Entity(at[1], eb.unit)
+        props[key] = (ea, eb)
+    return replace(cap, dmx_range=(a, b), props=props)
+
+
 def _dmx_value(text: str | None) -> _Dmx | None:
     """``'128/1'`` -> _Dmx; None for absent or ``None``.
 
@@ -428,6 +441,7 @@ class _Reader:
         self.lamp_k: float | None = None
         self.warnings: list[str] = []
         self.wheel_kind: dict[str, str] = {}
+        self.attribute_wheel: dict[str, str] = {}  # "Color2" -> the wheel its functions name
         self._caps: dict[tuple[int, int], tuple[Capability, ...]] = {}
         self._content_ids: dict[tuple, int] = {}
         self._keys: dict[tuple, str] = {}
@@ -791,13 +805,20 @@ class _Reader:
 
     def _wheel(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
         fam, suffix = m.group(1), m.group(3)
+        if not wheel and any(cs.wheel_slot_index for cs in cf.channel_sets):
+            # sets naming slots without the function naming its wheel (the BMFL's 'Color2 1',
+            # 'Pink - Indexing'...): the wheel the file's other functions of this attribute name
+            wheel = self.attribute_wheel.get(f"{fam}{m.group(2)}")
         if not wheel:
             if fam == "Prism":
-                return [Capability(rng, "Prism")]
+                return self._prism_sets(cf, rng, nbytes)
             return None
         if suffix in ("WheelSpin",):
-            return [Capability(rng, "WheelRotation", props={"speed": self._speed(cf, pf, pt, known, label)},
-                               extra={"wheel": wheel})]
+            spin = Capability(rng, "WheelRotation", props={"speed": self._speed(cf, pf, pt, known, label)},
+                              extra={"wheel": wheel})
+            return self._slot_sets(cf, rng, nbytes, wheel, spin) or [spin]
+        if suffix == "WheelIndex" and (slots := self._slot_sets(cf, rng, nbytes, wheel, None)):
+            return slots
         if suffix in ("WheelIndex", "WheelRandom", "WheelAudio", "SelectEffects"):
             return [Capability(rng, "WheelSlot", extra={"wheel": wheel}, comment=suffix)] if suffix == "SelectEffects" else None
         kind = "WheelShake" if suffix in ("SelectShake", "WheelShake") else "WheelSlot"
@@ -805,6 +826,46 @@ class _Reader:
         if sets:
             return self.sets(sets, rng[0], rng[1], nbytes, kind, wheel)
         return [Capability(rng, kind, extra={"wheel": wheel})]
+
+    def _slot_sets(self, cf, rng, nbytes, wheel: str, own: Capability | None) -> list[Capability] | None:
+        """A wheel function split by its channel sets where some name a wheel slot (WheelSlotIndex 1+).
+
+        Those sets select their slot; the rest of the function is ``own`` (its spin, say) over
+        the part of its range left, its values taken at the part's ends, or the slot before
+        where ``own`` is None. None where no set names a slot.
+        """
+        parts = self._set_ranges(cf, rng[0], rng[1], nbytes)
+        if not any(cs.wheel_slot_index for _, _, cs in parts):
+            return None
+        out: list[Capability] = []
+        slot = None
+        for a, b, cs in parts:
+            if cs.wheel_slot_index:
+                slot = float(cs.wheel_slot_index)
+            elif own is not None:
+                out.append(_part_of(own, a, b))
+                continue
+            if slot is None:
+                out.append(Capability((a, b), "NoFunction"))
+            elif out and out[-1].type == "WheelSlot" and out[-1].props["slotNumber"][0].number == slot:
+                out[-1] = replace(out[-1], dmx_range=(out[-1].dmx_range[0], b))
+            else:
+                out.append(Capability((a, b), "WheelSlot", props={"slotNumber": (Entity(slot),) * 2},
+                                      extra={"wheel": wheel}))
+        return out
+
+    def _prism_sets(self, cf, rng, nbytes) -> list[Capability]:
+        """A prism function without a wheel: in, except where a set takes it out ('Open position/hole')."""
+        parts = self._set_ranges(cf, rng[0], rng[1], nbytes) or [(rng[0], rng[1], None)]
+        out: list[Capability] = []
+        for a, b, cs in parts:
+            name = getattr(cs, "name", "") or ""
+            kind = "NoFunction" if _PRISM_OUT.search(name) else "Prism"
+            if out and out[-1].type == kind:
+                out[-1] = replace(out[-1], dmx_range=(out[-1].dmx_range[0], b))
+            else:
+                out.append(Capability((a, b), kind, comment=name))
+        return out
 
     def _speed(self, cf, pf, pt, known, label) -> tuple[Entity, Entity]:
         attr = str(cf.attribute)
@@ -818,6 +879,10 @@ class _Reader:
         target = f"{m.group(1)}{m.group(2)}"
         kind = "PrismRotation" if m.group(1) == "Prism" else "WheelSlotRotation"
         extra = {} if kind == "PrismRotation" else {"wheel": target}
+        if wheel and (slots := self._slot_sets(cf, rng, nbytes, wheel, None)):
+            # a position function whose sets name wheel slots selects them (Robe's BMFL 'Prism1PosRotate'
+            # 0-19 'Open position/hole', 20-49 the 6-facet prism; the Viva's 'Gobo1Pos' 'Gobo 1'...)
+            return slots
         if m.group(3) == "PosRotate":
             return [Capability(rng, kind, props={"speed": self._speed(cf, pf, pt, known, label)}, extra=extra)]
         if not known and pf == pt:
@@ -944,9 +1009,10 @@ class _Reader:
         for mode in modes:
             for cf in mode.iter("ChannelFunction"):
                 w, a = cf.get("Wheel"), cf.get("Attribute") or ""
-                mm = re.match(r"(Gobo|Color|Prism|AnimationWheel)\d", a)
+                mm = re.match(r"(Gobo|Color|Prism|AnimationWheel)(\d+)", a)
                 if w and mm:
                     self.wheel_kind.setdefault(w, mm.group(1))
+                    self.attribute_wheel.setdefault(mm.group(0), w)
 
     def profile(self, mode_elements: list[Element]) -> FixtureProfile:
         ft = self.ft

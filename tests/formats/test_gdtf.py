@@ -491,3 +491,59 @@ def test_a_gobo_index_stated_as_one_angle_is_that_angle(shared):
     stops = [c for c in pos.capabilities if c.type == "WheelSlotRotation" and "angle" in c.props
              and c.props["angle"][0].number == c.props["angle"][1].number]
     assert [c.props["angle"][0].number for c in stops] == [90.0]
+
+
+VIVA = "gdtf/BugInChannelSetDmxJumps.gdtf"  # Robe ROBIN Viva CMY
+
+
+def _slot_at(model: FixtureModel, suffix: str, value: int, wheel: str):
+    """The wheel slot (1-based) the channel named ``suffix`` selects at ``value`` (8-bit scale)."""
+    dmx = _set(model, bytearray(model.defaults()), suffix, value)
+    state = model.evaluate(bytes(dmx))
+    cap, _ = model._capability(*_channel(model, suffix)[:1], *model._values(bytes(dmx))[_channel(model, suffix)[0].key])
+    assert cap.type == "WheelSlot" and cap.extra["wheel"] == wheel, cap
+    return int(cap.props["slotNumber"][0].number), state
+
+
+def test_wheel_functions_whose_sets_name_slots_select_them(shared):
+    """Robe's GDTF exports select slots from functions other than ``ColorN``/``GoboN``: the BMFL's
+    prism channel is ``Prism1PosRotate`` 0-19 'Open position/hole' (slot 1), 20-49 the 6-facet
+    prism (slot 2); its colour wheels' positioning ranges are ``Color1WheelIndex`` (0..33409 of 16
+    bits: Open, Deep red, ...) and ``Color2 1`` names no wheel; the Viva's static gobo wheel in
+    mode 2 is ``Gobo1Pos`` with 'Gobo 1'... sets. Read as rotations or as Generic, the prism could
+    not be taken out (the BMFL rendered a 6-facet prism in every cue once put in) and those
+    colours and gobos were white or open."""
+    prof = _load(shared, BMFL)
+    for mode in prof.modes:
+        model = FixtureModel(prof, mode.name)
+        assert _slot_at(model, "_Prism1", 10, "Prism1")[1].prism_facets == 0
+        assert _slot_at(model, "_Prism1", 30, "Prism1")[1].prism_facets == 6
+        dmx, warnings = model.encode(BeamTarget(prism=True))
+        assert model.evaluate(bytes(dmx)).prism_facets == 6 and not warnings
+        dmx, warnings = model.encode(BeamTarget(prism=False), bytes(dmx))
+        assert model.evaluate(bytes(dmx)).prism_facets == 0 and not warnings
+    model = FixtureModel(prof, "Mode 1 - Standard 16 bit")
+    assert _slot_at(model, "_Color1", 0, "Color1")[0] == 1  # "Open/white - Positioning"
+    slot, state = _slot_at(model, "_Color1", 19, "Color1")  # "Deep red - Positioning"
+    assert slot == 2 and _is_red(state.color)
+    assert _slot_at(model, "_Color2", 19, "Color2")[0] == 2  # Pink, positioning
+    assert _slot_at(model, "_Color2", 131, "Color2")[0] == 2  # Pink, indexing (no Wheel named)
+
+    prof = _load(shared, VIVA)
+    model = FixtureModel(prof, "Mode 2 - Reduced 8 bit")
+    slot, state = _slot_at(model, "_Gobo1", 9, "Gobo1")  # "Gobo 1"
+    assert slot == 2 and state.gobos and state.gobos[0].slot == 2
+
+
+def test_a_prism_without_a_wheel_is_out_where_its_set_says_open(shared):
+    """The Robe Viva's ``Prism1SelectSpin`` names no wheel: 0-19 'Open position/hole', 20-127 the
+    prism. The whole function was read as a prism, so the defaults (0) rendered it in every cue
+    and ``prism: false`` found no value taking it out."""
+    prof = _load(shared, VIVA)
+    for mode in prof.modes:
+        model = FixtureModel(prof, mode.name)
+        assert model.evaluate(bytes(model.defaults())).prism_facets == 0
+        assert model.evaluate(bytes(_set(model, bytearray(model.defaults()), "_Prism1", 20))).prism_facets >= 2
+        dmx, warnings = model.encode(BeamTarget(prism=True))
+        dmx, warnings = model.encode(BeamTarget(prism=False), bytes(dmx))
+        assert model.evaluate(bytes(dmx)).prism_facets == 0 and not warnings
