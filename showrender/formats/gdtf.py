@@ -878,7 +878,9 @@ class _Reader:
     def _wheel_pos(self, m, cf, rng, nbytes, pf, pt, known, pct, wheel, label, fname):
         target = f"{m.group(1)}{m.group(2)}"
         kind = "PrismRotation" if m.group(1) == "Prism" else "WheelSlotRotation"
-        extra = {} if kind == "PrismRotation" else {"wheel": target}
+        # the wheel it turns: its own Wheel, else the one the attribute's other functions name
+        # (the MAC Viper AirFX's Gobo1Pos turns "Gobo Wheel 1"), not a wheel named like the attribute
+        extra = {} if kind == "PrismRotation" else {"wheel": wheel or self.attribute_wheel.get(target, target)}
         if wheel and (slots := self._slot_sets(cf, rng, nbytes, wheel, None)):
             # a position function whose sets name wheel slots selects them (Robe's BMFL 'Prism1PosRotate'
             # 0-19 'Open position/hole', 20-49 the 6-facet prism; the Viva's 'Gobo1Pos' 'Gobo 1'...)

@@ -547,3 +547,18 @@ def test_a_prism_without_a_wheel_is_out_where_its_set_says_open(shared):
         dmx, warnings = model.encode(BeamTarget(prism=True))
         dmx, warnings = model.encode(BeamTarget(prism=False), bytes(dmx))
         assert model.evaluate(bytes(dmx)).prism_facets == 0 and not warnings
+
+
+def test_gobo_index_and_rotation_turn_the_wheel_the_file_names(shared):
+    """MAC Viper AirFX: the rotating wheel is "Gobo Wheel 1" and ``Gobo1Pos`` names no Wheel. Its
+    index and rotation were given to a wheel named "Gobo1", which the fixture lacks, so
+    ``gobo_rotation_deg: 45`` wrote the channel, without a warning, and the gobo stayed at 0 deg."""
+    prof = _load(shared, VIPER)
+    for mode in prof.modes:
+        model = FixtureModel(prof, mode.name)
+        dmx, warnings = model.encode(BeamTarget(intensity=1.0, gobo="Gobo 2", gobo_rotation_deg=45.0))
+        gobo = model.evaluate(bytes(dmx)).gobos[0]
+        assert not warnings and (gobo.wheel, gobo.name) == ("Gobo Wheel 1", "Gobo 2")
+        assert abs(gobo.rotation_deg - 45.0) < 395.0 / 600  # 16 bits; 0..600 is 197.5..-197.5 deg
+        dmx = _set(model, bytearray(dmx), "_Gobo1Pos", 128)  # the middle of the rotation range
+        assert model.evaluate(bytes(dmx)).gobos[0].rotation_hz != 0.0
