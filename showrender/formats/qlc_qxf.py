@@ -380,6 +380,12 @@ class _Reader:
             if prism_turns:
                 caps.append(_prism_rotation(c, (lo, hi)))
                 continue
+            if beam and re.match(r"(Strobe|Pulse|Ramp)", c.get("Preset") or ""):
+                # a frost's or an iris's own pulse (QLC+ has only shutter presets for it: the Robe
+                # Robin T1 Profile's "Frost" 54-63 "Close Pulse"): an effect of that setting, not
+                # the shutter; read as a shutter strobe, strobe_hz went to the frost channel
+                caps.append(Capability((lo, hi), "Generic", comment=(c.text or "").strip()))
+                continue
             caps.append((self.beam_capability(beam, c, (lo, hi)) if beam else None)
                         or self.capability(c, (lo, hi), group, name, colour, wheel_kind, wheel_slots, wheel_name))
         if expect <= 255:

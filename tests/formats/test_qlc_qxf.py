@@ -154,3 +154,19 @@ def test_a_colour_wheel_named_only_in_its_texts_filters_the_beam(shared):
     assert m.evaluate(dmx).color == pytest.approx((1.0, 0.0, 0.0))
     # a text naming no single colour stays a setting of the wheel
     assert [c.type for c in prof.channels["Colour"].capabilities][-2:] == ["Generic", "Generic"]  # rainbows
+
+
+def test_a_frost_or_iris_pulse_is_not_the_shutter(shared):
+    """QLC+'s Robe Robin T1 Profile files its frost and iris pulses with shutter presets ("Frost"
+    54-63 "Close Pulse", Preset PulseSlowToFast). They were read as shutter strobes: `strobe_hz: 5`
+    went to the frost channel (the first such channel of the mode), so the rig's frost pulsed
+    while the shutter stayed open."""
+    prof = qlc_qxf.read(shared / "libraries/qlcplus/Robe/Robe-Robin-T1-Profile.qxf")
+    for name in ("Frost", "Iris"):
+        pulses = [c for c in prof.channels[name].capabilities if "Pulse" in c.comment]
+        assert pulses and all(c.type == "Generic" for c in pulses)
+    m = FixtureModel(prof, "1")
+    dmx, warnings = m.encode(BeamTarget(intensity=1.0, strobe_hz=5.0))
+    frost, shutter = (m.mode.bytes_of(k)[0] for k in ("Frost", "Shutter"))
+    assert not warnings and dmx[frost] == 0 and 64 <= dmx[shutter] <= 95  # 64-95 "Strobe %"
+    assert m.evaluate(dmx).shutter == "strobe"
