@@ -555,6 +555,10 @@ class _Reader:
         if group == "Prism" and "prism" in low:
             # "No prism", "Prism excluded": the prism out, where the encoder takes it out
             return Capability(rng, "NoFunction" if _PRISM_OUT.search(low) else "Prism", comment=text)
+        if group == "Prism" and _PRISM_CHANNEL_OUT.fullmatch(low):
+            # a prism channel's "Open" or "Off" (the Robe Robin T1 Profile: 0-19 "Open", 20-127
+            # "Prism"): the prism out. Read as Generic, prism: false found no value to go to
+            return Capability(rng, "NoFunction", comment=text)
         if preset.startswith("Reset") or preset.startswith("Lamp") or group == "Maintenance":
             return Capability(rng, "Maintenance", comment=text)
         if preset == "NoFunction" or low in ("no function", "nothing"):
@@ -591,6 +595,9 @@ _CAP_PRESET_WORDS = {"SmallToBig": "small to big ", "BigToSmall": "big to small 
 
 # a prism taken out ("No prism", "Prism excluded" was a prism put in on the Sharpy)
 _PRISM_OUT = re.compile(r"\b(no|open|off|out|excluded?|disengaged?|removed?|disabled?|without|none)\b")
+# a prism channel's range that names no prism and only says it is out ("Open", "Off", "Open (no prism)")
+_PRISM_CHANNEL_OUT = re.compile(r"(open|off|out|none|empty|no effect|white|clear|single spot|open position|open/hole|"
+                                r"open position/hole)(\s*\(.*\))?|.*\(open\)")
 # a rotation channel's range that takes the prism out: the channel puts it in too
 _PRISM_TAKEN_OUT = re.compile(r"\bno prism|\bprism\s+(off|out|excluded?|disengaged?|removed?|disabled?)\b|"
                               r"\bwithout prism")

@@ -170,3 +170,18 @@ def test_a_frost_or_iris_pulse_is_not_the_shutter(shared):
     frost, shutter = (m.mode.bytes_of(k)[0] for k in ("Frost", "Shutter"))
     assert not warnings and dmx[frost] == 0 and 64 <= dmx[shutter] <= 95  # 64-95 "Strobe %"
     assert m.evaluate(dmx).shutter == "strobe"
+
+
+@pytest.mark.parametrize("rel, mode", [
+    ("Robe/Robe-Robin-T1-Profile.qxf", "1"),             # 0-19 "Open", 20-127 "Prism"
+    ("Robe/Robe-ColorSpot-700E-AT.qxf", None),
+])
+def test_a_prism_channel_open_range_takes_the_prism_out(shared, rel, mode):
+    """A Prism-group channel's "Open" range (no word "prism" in it) was Generic, so `prism: false`
+    found no value taking the prism out ("no prism channel") and a prism once in stayed in: 179
+    library modes, 19 now (files whose first range is "Reserved", "Stop" or a second prism)."""
+    m = FixtureModel(qlc_qxf.read(shared / "libraries/qlcplus" / rel), mode)
+    dmx, warnings = m.encode(BeamTarget(intensity=1.0, prism=True))
+    assert m.evaluate(dmx).prism_facets >= 2 and not warnings
+    dmx, warnings = m.encode(BeamTarget(prism=False), dmx)
+    assert m.evaluate(dmx).prism_facets == 0 and not warnings
