@@ -423,6 +423,13 @@ class _Reader:
         if _BEAM_NOT_A_SETTING.search(low):
             return None
         words = _CAP_PRESET_WORDS.get(c.get("Preset") or "", "") + low
+        m = _PERCENT_SPAN.search(low) if kind == "Frost" else None
+        if m:
+            # "0-100%", "Frost (0 to 100%)", "0~100%": the amounts as written. The bare 0 named no
+            # end, so "100%" alone was read as the start: 24 library frost channels ran backwards
+            # (Ayrton Domino LT, Chauvet Maverick MK3 Profile CX: full frost at 0)
+            amounts = (Entity(float(m.group(1)), "%"), Entity(float(m.group(2)), "%"))
+            return Capability(rng, "Frost", props={"frostIntensity": amounts}, comment=text)
         start, end = _BEAM_ENDS[kind]
         a, b = start.search(words), end.search(words)
         if (a and b) or ((a or b) and rng[1] - rng[0] >= 8 and _RANGE_WORDS.search(words)):
@@ -589,6 +596,8 @@ _BEAM_ENDS = {
 # a text that runs between two states ("open to closed", "0% - 100%", "Max -> Min")
 _RANGE_WORDS = re.compile(r"\bto\b|→|->|>|<|\s[-–~…]\s?|\d\s?[-–~…]\s?\d|…")
 _AMOUNT_WORDS = re.compile(r"linear|variable|insertion|adjust|continuous|proportional|%")
+# an amount from one percentage to another ("0-100%", "0 to 100 %", "0% -> 100%", "0~100%")
+_PERCENT_SPAN = re.compile(r"(?<![\d.])(\d{1,3}(?:\.\d+)?)\s*%?\s*(?:-|–|~|to|->|→|>)\s*(\d{1,3}(?:\.\d+)?)\s*%")
 # QLC+ capability presets that say a direction
 _CAP_PRESET_WORDS = {"SmallToBig": "small to big ", "BigToSmall": "big to small "}
 

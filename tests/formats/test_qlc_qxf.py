@@ -185,3 +185,20 @@ def test_a_prism_channel_open_range_takes_the_prism_out(shared, rel, mode):
     assert m.evaluate(dmx).prism_facets >= 2 and not warnings
     dmx, warnings = m.encode(BeamTarget(prism=False), dmx)
     assert m.evaluate(dmx).prism_facets == 0 and not warnings
+
+
+@pytest.mark.parametrize("rel, mode", [
+    ("Ayrton/Ayrton-Domino-LT.qxf", "Standard"),                   # "Frost 1" 0-255 "0-100%"
+    ("Chauvet/Chauvet-Maverick-MK3-Profile-CX.qxf", "38 Channel"),  # likewise
+])
+def test_a_frost_range_written_as_percentages_runs_as_written(shared, rel, mode):
+    """"0-100%" names no end in words and its bare 0 matched neither, so the "100%" was read as
+    the end named first: the frost ran from full at 0 to none at 255, and `frost: 0` put full frost
+    in (24 library frost channels: "0-100%", "Frost (0 to 100%)", "0~100%", "Frost1 0->100%")."""
+    prof = qlc_qxf.read(shared / "libraries/qlcplus" / rel)
+    cap = prof.channels["Frost 1"].capabilities[0]
+    assert [e.number for e in cap.props["frostIntensity"]] == [0.0, 100.0]
+    m = FixtureModel(prof, mode)
+    assert m.evaluate(bytes(m.mode.footprint)).frost == 0.0
+    for want in (0.0, 1.0):
+        assert m.evaluate(m.encode(BeamTarget(frost=want))[0]).frost == pytest.approx(want)
