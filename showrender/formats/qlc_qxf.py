@@ -423,6 +423,10 @@ class _Reader:
         if _BEAM_NOT_A_SETTING.search(low):
             return None
         words = _CAP_PRESET_WORDS.get(c.get("Preset") or "", "") + low
+        level = _FROST_LEVEL.fullmatch(low) if kind == "Frost" else None
+        if level:  # the Clay Paky Alpha Spot HPE 575's "Light frost", "Medium frost", "Heavy frost"
+            amount = Entity(_FROST_LEVELS[level.group(1)], "%")
+            return Capability(rng, "Frost", props={"frostIntensity": (amount, amount)}, comment=text)
         m = _PERCENT_SPAN.search(low) if kind == "Frost" else None
         if m:
             # "0-100%", "Frost (0 to 100%)", "0~100%": the amounts as written. The bare 0 named no
@@ -582,13 +586,19 @@ _COLOUR_OFF = re.compile(r"(?:(?:colou?r )?macros? )?(?:colou?r )?off|none|no co
 # A channel named for one setting of the beam ("Frost", "Iris", "Zoom - Coarse", "Focus 1"); a fine
 # byte, a speed, a time or a macro channel is not one, nor is a laser's "Zoom" (a pattern's size)
 _BEAM_NAME = re.compile(r"\s*(frost|iris|zoom|focus)(?:\s*-?\s*(?:coarse|\(coarse\)|msb|[12]))?\s*", re.IGNORECASE)
+# a frost channel named for its filter ("Light Frost", "Heavy Frost", "Frost1 light", "Frost Filter")
+_FROST_NAME = re.compile(r"\s*(?:(?:light|medium|heavy|soft|strong)\s+frost(?:\s*[12])?|frost\s*[12]?\s*"
+                         r"(?:light|medium|heavy|soft|strong|filter))\s*", re.IGNORECASE)
+# a frost range named by its strength alone ("Light frost", "Medium frost", "Heavy frost")
+_FROST_LEVEL = re.compile(r"(light|slight|soft|medium|heavy|strong)\s+frost")
+_FROST_LEVELS = {"light": 100 / 3, "slight": 100 / 3, "soft": 100 / 3, "medium": 200 / 3, "heavy": 100.0, "strong": 100.0}
 _BEAM_NOT_A_SETTING = re.compile(r"puls|strob|random|macro|effect|auto|speed|sound|shak|reset|program|chase|"
                                  r"loop|rotat|alternat|mode|time|music|audio|ascen|descen", re.IGNORECASE)
 # the words of each end of a beam setting: the first tuple item is frost out, iris open, zoom
 # narrow, focus near (the start of the usual direction)
 _BEAM_ENDS = {
-    "Frost": (re.compile(r"\bno\b|\boff\b|\bopen|exclud|retract|\bout\b|\b0 ?%|\bmin"),
-              re.compile(r"\bfull|\bon\b|insert(?!ion)|\b100 ?%|\bmax|\bclos")),
+    "Frost": (re.compile(r"\bno\b|\boff\b|\bopen|exclud|retract|\bout\b|\b0 ?%|\bmin|disabl|deactivat"),
+              re.compile(r"\bfull|\bon\b|insert(?!ion)|\b100 ?%|\bmax|\bclos|enabl|(?<!de)activat|\bin\b")),
     "Iris": (re.compile(r"\bopen|\bmax|\bwide|\bbig|\blarge"), re.compile(r"\bclose|\bmin|\bnarrow|\bsmall")),
     "Zoom": (re.compile(r"\bsmall|\bnarrow|\bmin|\bspot|\bin\b"), re.compile(r"\bbig|\bwide|\bmax|\bflood|\bout\b|\blarge")),
     "Focus": (re.compile(r"\bnear|\bclose|\bin\b"), re.compile(r"\bfar|\binfinit|\bout\b")),
@@ -682,11 +692,12 @@ def _prism_rotation(c, rng: tuple[int, int]) -> Capability:
 def _beam_function(name: str, group: str, root) -> str | None:
     """Frost, Iris, Zoom or Focus for a channel named so in a group that may hold it, else None."""
     m = _BEAM_NAME.fullmatch(name)
-    if m is None or group in ("Speed", "Maintenance", "Nothing", "Intensity", "Pan", "Tilt", "Colour"):
+    kind = m.group(1).capitalize() if m else "Frost" if _FROST_NAME.fullmatch(name) else None
+    if kind is None or group in ("Speed", "Maintenance", "Nothing", "Intensity", "Pan", "Tilt", "Colour"):
         return None
     if any((t.text or "").strip() == "Laser" for t in _kids(root, "Type")):
         return None
-    return m.group(1).capitalize()
+    return kind
 
 
 def read(path: str | Path, **_: Any) -> FixtureProfile:

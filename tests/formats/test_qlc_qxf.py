@@ -202,3 +202,24 @@ def test_a_frost_range_written_as_percentages_runs_as_written(shared, rel, mode)
     assert m.evaluate(bytes(m.mode.footprint)).frost == 0.0
     for want in (0.0, 1.0):
         assert m.evaluate(m.encode(BeamTarget(frost=want))[0]).frost == pytest.approx(want)
+
+
+@pytest.mark.parametrize("rel, channel, value, frost", [
+    ("Clay_Paky/Clay-Paky-Alpha-Spot-575-HPE.qxf", "Frost", 200, 1.0),     # 189-255 "Heavy frost"
+    ("Clay_Paky/Clay-Paky-Alpha-Spot-575-HPE.qxf", "Frost", 100, 1 / 3),   # 63-125 "Light frost"
+    ("Clay_Paky/Clay-Paky-Alpha-Beam-1500.qxf", "Light Frost", 200, 1.0),  # 128-255 "Frost Inserted"
+    ("Ayrton/Ayrton-Rivale-Profile.qxf", "Frost2 heavy", 255, 1.0),        # "Frost off…high"
+    ("Elation/Elation-Platinum-Beam-5R.qxf", "Frost", 200, 1.0),           # 128-255 "Enable frost"
+])
+def test_frost_channels_and_ranges_named_for_their_filter_are_frost(shared, rel, channel, value, frost):
+    """Channels named for their frost filter ("Light Frost", "Frost2 heavy") were not read as
+    frosts, nor ranges named by strength ("Heavy frost") or as switches ("Enable frost"): all were
+    Generic, so the beam never softened and `frost: 1` warned "no frost channel" (modes with a
+    frost-named channel and a frost: 203 of 259 in the library, 231 now)."""
+    prof = qlc_qxf.read(shared / "libraries/qlcplus" / rel)
+    m = FixtureModel(prof, None)
+    dmx = bytearray(m.mode.footprint)
+    dmx[m.mode.bytes_of(channel)[0]] = value
+    assert m.evaluate(dmx).frost == pytest.approx(frost)
+    out, warnings = m.encode(BeamTarget(frost=0.0), dmx)
+    assert m.evaluate(out).frost == 0.0 and not warnings
