@@ -504,7 +504,10 @@ class _Reader:
                 return Capability(rng, "WheelSlot", props={"slotNumber": (Entity(n), Entity(n))},
                                   extra={"wheel": wheel_name}, comment=text)
         if preset in ("GoboMacro", "GoboShakeMacro") and res1:
-            n = slot_number(WheelSlot(type="Gobo", name=Path(res1).stem, resource=res1))
+            # QLC+'s own "Others/open.svg" is the wheel's open slot (434 library ranges): a gobo
+            # named "open" without an image put a gobo in the beam at 0 and warned of it
+            n = 1 if res1.replace("\\", "/").lower() == "others/open.svg" else \
+                slot_number(WheelSlot(type="Gobo", name=Path(res1).stem, resource=res1))
             kind = "WheelShake" if preset == "GoboShakeMacro" else "WheelSlot"
             return Capability(rng, kind, props={"slotNumber": (Entity(n), Entity(n))},
                               extra={"wheel": wheel_name}, comment=text)

@@ -223,3 +223,19 @@ def test_frost_channels_and_ranges_named_for_their_filter_are_frost(shared, rel,
     assert m.evaluate(dmx).frost == pytest.approx(frost)
     out, warnings = m.encode(BeamTarget(frost=0.0), dmx)
     assert m.evaluate(out).frost == 0.0 and not warnings
+
+
+def test_qlc_plus_open_gobo_image_is_the_open_slot(shared):
+    """QLC+ marks a gobo wheel's open position with its own image "Others/open.svg" (434 ranges of
+    the library, 235 files). It was read as a gobo named "open" without an image: 450 modes had a
+    gobo in the beam at 0 and the render and check warned that gobo "open" has no image."""
+    from showrender.dmx.model import imageless_gobo_slots
+
+    prof = qlc_qxf.read(shared / "libraries/qlcplus/Robe/Robe-Robin-600E-Spot.qxf")  # "Static Gobos" 0-7
+    assert not any(label == "open" for _, _, label in imageless_gobo_slots(prof))
+    m = FixtureModel(prof, None)
+    assert m.evaluate(m.defaults()).gobos == ()
+    dmx, warnings = m.encode(BeamTarget(gobo="gobo00024"))
+    assert m.evaluate(dmx).gobos[0].name == "gobo00024" and not warnings
+    dmx, warnings = m.encode(BeamTarget(gobo="open"), dmx)
+    assert m.evaluate(dmx).gobos == () and not warnings
