@@ -535,7 +535,7 @@ class _Reader:
             if low.startswith("close") or low.startswith("blackout"):
                 return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Closed"}, comment=text)
             if "strobe" in low:
-                return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Strobe"}, comment=text)
+                return _strobe_from_text(rng, low, text)
         if group == "Intensity" and colour in _COLORS:
             return Capability(rng, "ColorIntensity", extra={"color": _COLORS[colour]}, comment=text)
         if group == "Intensity" and not preset and rng != (0, 255) and _SETTING_CHANNEL.search(
@@ -547,7 +547,7 @@ class _Reader:
             if rng == (0, 255) or re.search(r"dim|intens|brightness|fade|level|%", low):
                 return Capability(rng, "Intensity", comment=text)
             if re.search(r"strob", low):
-                return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Strobe"}, comment=text)
+                return _strobe_from_text(rng, low, text)
             if re.search(r"\b(closed?|black[- ]?out|off|dark)\b", low):
                 return Capability(rng, "Intensity", props={"brightness": (Entity(0.0, "%"), Entity(0.0, "%"))},
                                   comment=text)
@@ -740,6 +740,37 @@ registry("profile").register(Format(
 # made 0-31 a dimmer at 0 % (a red scene rendered black) and "Off" a blackout. Parentheses are
 # left out of the name ("Dimmer (5ch mode)" is a dimmer).
 _SETTING_CHANNEL = re.compile(r"\b(mode|programs?|auto|automation|sound|sensitivity|functions?)\b", re.IGNORECASE)
+
+
+def _strobe_from_text(rng: tuple[int, int], low: str, text: str) -> Capability:
+    """A strobe range given no preset, read by its text: its rate where the text says it.
+
+    "No strobe" and "Strobe open/off" are open; "1-20 Hz" are those rates; "slow to fast",
+    "fast -> slow", "with increasing speed" run so; "Slow strobe" is slow; a range of 16 values or
+    more that says nothing of the rate ("Strobe", "Strobe speed") runs slow to fast, as QLC+'s
+    own StrobeSlowToFast does. Without a rate a cue's strobe_hz found no strobe to set (127
+    library files: the Martin Acrobat's "Strobe, fast to slow", Briteq's "Strobe (slow to fast)").
+    """
+    if re.search(r"\bno\s+strob|\bstrobe\s+(?:open|off)\b|\bstrobe\s+led\s+on\b", low):
+        return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Open"}, comment=text)
+    hz = re.search(r"(\d+(?:\.\d+)?)\s*(?:hz)?\s*(?:-|–|~|to|->|→)\s*(\d+(?:\.\d+)?)\s*hz", low)
+    slow, fast = low.find("slow"), low.find("fast")
+    if hz:
+        speed = (Entity(float(hz.group(1)), "Hz"), Entity(float(hz.group(2)), "Hz"))
+    elif slow >= 0 and fast >= 0:
+        speed = (Entity(keyword="slow"), Entity(keyword="fast"))[:: 1 if slow < fast else -1]
+    elif re.search(r"increas", low):
+        speed = (Entity(keyword="slow"), Entity(keyword="fast"))
+    elif re.search(r"decreas", low):
+        speed = (Entity(keyword="fast"), Entity(keyword="slow"))
+    elif slow >= 0 or fast >= 0:
+        speed = (Entity(keyword="slow" if slow >= 0 else "fast"),) * 2
+    elif rng[1] - rng[0] >= 15:
+        speed = (Entity(keyword="slow"), Entity(keyword="fast"))
+    else:
+        return Capability(rng, "ShutterStrobe", extra={"shutterEffect": "Strobe"}, comment=text)
+    return Capability(rng, "ShutterStrobe", props={"speed": speed},
+                      extra={"shutterEffect": "Strobe", "randomTiming": "random" in low}, comment=text)
 
 
 def _setting_capability(rng: tuple[int, int], low: str, text: str) -> Capability:

@@ -239,3 +239,19 @@ def test_qlc_plus_open_gobo_image_is_the_open_slot(shared):
     assert m.evaluate(dmx).gobos[0].name == "gobo00024" and not warnings
     dmx, warnings = m.encode(BeamTarget(gobo="open"), dmx)
     assert m.evaluate(dmx).gobos == () and not warnings
+
+
+def test_a_strobe_range_without_a_preset_takes_its_rate_from_its_text(shared):
+    """The Martin Acrobat's "Dimmer, Strobe, Reset" 170-229 "Strobe, fast to slow" has no preset:
+    it was a strobe of no stated rate, so `strobe_hz: 5` found nothing to solve and warned "no
+    strobe channel" (233 library modes; 82 now). Contest's Tri4U "No strobe" strobed."""
+    m = FixtureModel(qlc_qxf.read(shared / "libraries/qlcplus/Martin/Martin-Acrobat.qxf"), "6-Channel")
+    cap = next(c for c in m.profile.channels["Dimmer, Strobe, Reset"].capabilities if c.dmx_range == (170, 229))
+    assert [e.keyword for e in cap.props["speed"]] == ["fast", "slow"]
+    dmx, warnings = m.encode(BeamTarget(strobe_hz=5.0))  # its dimmer shares the channel
+    state = m.evaluate(dmx)
+    assert not warnings and state.shutter == "strobe" and 170 <= dmx[0] <= 229
+    assert state.strobe_hz == pytest.approx(5.0, abs=20 / 59)
+    prof = qlc_qxf.read(shared / "libraries/qlcplus/Contest/Contest-Tri4U.qxf")
+    off = [c for ch in prof.channels.values() for c in ch.capabilities if c.comment.lower() == "no strobe"]
+    assert off and all(c.extra.get("shutterEffect") == "Open" for c in off)
