@@ -205,7 +205,6 @@ EXPECTED = {
     ('ofl/generic/cw-ww-fader.json', '24 bit W/C'): ('intensity 1 alone is dark', 'open: intensity 1 alone leaves it dark (a shutter, macro or program channel of the file that the model does not open)'),
     ('ofl/generic/cw-ww-fader.json', '8 bit C/W'): ('intensity 1 alone is dark', 'open: intensity 1 alone leaves it dark (a shutter, macro or program channel of the file that the model does not open)'),
     ('ofl/generic/cw-ww-fader.json', '8 bit W/C'): ('intensity 1 alone is dark', 'open: intensity 1 alone leaves it dark (a shutter, macro or program channel of the file that the model does not open)'),
-    ('ofl/glp/impression-laser.json', 'Normal'): ('defaults:', "open: the file's defaults evaluate to a non-physical state"),
     ('ofl/glp/knv-arc.json', 'Multi-layer RGBW with FX'): ('intensity 0.5 round-trips', 'open: intensity 0.5 does not round-trip (a dimmer split over ranges the file describes in words)'),
     ('ofl/glp/knv-arc.json', 'RGB strobe with FX, White 25-pixel'): ('intensity 0.5 round-trips', 'open: intensity 0.5 does not round-trip (a dimmer split over ranges the file describes in words)'),
     ('ofl/glp/knv-arc.json', 'White strobe with FX, RGB 25-pixel'): ('intensity 0.5 round-trips', 'open: intensity 0.5 does not round-trip (a dimmer split over ranges the file describes in words)'),
