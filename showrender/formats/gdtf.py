@@ -97,6 +97,7 @@ _SUB = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "CYAN": "Cyan", "MAGENTA": "
 _OPEN_WORDS = re.compile(r"\b(open|on|hole|no\s*function|no\s*strobe|strobe\s*off|empty)\b", re.I)
 _CLOSED_WORDS = re.compile(r"\b(closed?|off|blackout|dark)\b", re.I)
 _PRISM_OUT = re.compile(r"\b(open|hole|no\s*prism|prism\s*(off|out)|empty|no\s*function)\b", re.I)
+_FACETS = re.compile(r"\b([2-9]|1\d)\s*-?\s*(?:x\s*)?fac(?:et|e)s?\b", re.I)
 _STROBE_WORDS = re.compile(r"puls|strob|random|flash|fps|hz\b|slow|fast|ramp|lightning|burst", re.I)
 
 
@@ -861,10 +862,12 @@ class _Reader:
         for a, b, cs in parts:
             name = getattr(cs, "name", "") or ""
             kind = "NoFunction" if _PRISM_OUT.search(name) else "Prism"
-            if out and out[-1].type == kind:
+            facets = _FACETS.search(name)  # "6 - facet linear prism": the Viva's 6 facets, not the default 3
+            extra = {"facets": int(facets.group(1))} if kind == "Prism" and facets else {}
+            if out and out[-1].type == kind and out[-1].extra == extra:
                 out[-1] = replace(out[-1], dmx_range=(out[-1].dmx_range[0], b))
             else:
-                out.append(Capability((a, b), kind, comment=name))
+                out.append(Capability((a, b), kind, extra=extra, comment=name))
         return out
 
     def _speed(self, cf, pf, pt, known, label) -> tuple[Entity, Entity]:

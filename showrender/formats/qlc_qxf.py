@@ -568,7 +568,10 @@ class _Reader:
             return Capability(rng, group, props={"angle": ends}, comment=text)
         if group == "Prism" and "prism" in low:
             # "No prism", "Prism excluded": the prism out, where the encoder takes it out
-            return Capability(rng, "NoFunction" if _PRISM_OUT.search(low) else "Prism", comment=text)
+            if _PRISM_OUT.search(low):
+                return Capability(rng, "NoFunction", comment=text)
+            facets = re.search(r"\b([2-9]|1\d)\s*-?\s*(?:x\s*)?fac(?:et|e)s?\b", low)  # "3 facet prism", "5 Face Prism"
+            return Capability(rng, "Prism", extra={"facets": int(facets.group(1))} if facets else {}, comment=text)
         if group == "Prism" and _PRISM_CHANNEL_OUT.fullmatch(low):
             # a prism channel's "Open" or "Off" (the Robe Robin T1 Profile: 0-19 "Open", 20-127
             # "Prism"): the prism out. Read as Generic, prism: false found no value to go to

@@ -562,3 +562,13 @@ def test_gobo_index_and_rotation_turn_the_wheel_the_file_names(shared):
         assert abs(gobo.rotation_deg - 45.0) < 395.0 / 600  # 16 bits; 0..600 is 197.5..-197.5 deg
         dmx = _set(model, bytearray(dmx), "_Gobo1Pos", 128)  # the middle of the rotation range
         assert model.evaluate(bytes(dmx)).gobos[0].rotation_hz != 0.0
+
+
+def test_a_prism_named_with_its_facets_has_them(shared):
+    """The Robe Viva's prism (no wheel) is "6 - facet linear prism - indexing": it rendered the
+    default 3 facets, with a warning that the file gives no facet count."""
+    prof = _load(shared, VIVA)
+    model = FixtureModel(prof, None)
+    dmx, warnings = model.encode(BeamTarget(intensity=1.0, prism=True))
+    assert model.evaluate(bytes(dmx)).prism_facets == 6 and not warnings
+    assert not any("prism without a facet count" in w for w in model.warnings)

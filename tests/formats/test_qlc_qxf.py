@@ -255,3 +255,16 @@ def test_a_strobe_range_without_a_preset_takes_its_rate_from_its_text(shared):
     prof = qlc_qxf.read(shared / "libraries/qlcplus/Contest/Contest-Tri4U.qxf")
     off = [c for ch in prof.channels.values() for c in ch.capabilities if c.comment.lower() == "no strobe"]
     assert off and all(c.extra.get("shutterEffect") == "Open" for c in off)
+
+
+def test_a_prism_range_naming_its_facets_has_them(shared):
+    """Prism ranges such as "4-Facet prism into the light beam" (Clay Paky Axcor Profile 600),
+    "5 Face Prism", "8-facet-Prism" rendered the default 3 facets (72 library prism ranges name
+    their facets)."""
+    prof = qlc_qxf.read(shared / "libraries/qlcplus/Clay_Paky/Clay-Paky-Axcor-Profile-600.qxf")
+    named = {c.comment: c.extra.get("facets") for ch in prof.channels.values() for c in ch.capabilities
+             if c.type == "Prism" and c.extra.get("facets")}
+    assert named, [c.comment for ch in prof.channels.values() for c in ch.capabilities if c.type == "Prism"]
+    m = FixtureModel(prof, None)
+    dmx, warnings = m.encode(BeamTarget(intensity=1.0, prism=True))
+    assert m.evaluate(dmx).prism_facets == 4 and set(named.values()) == {4}
