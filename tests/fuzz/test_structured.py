@@ -232,8 +232,9 @@ def test_a_written_recording_reads_back_and_summarises_alike(tmp_path, tl, span)
         fast = r.summary()
     key = lambda f: (f.t_us, f.universe, f.source, f.start_code, f.slots, f.priority, f.sequence)  # noqa: E731
     assert sorted(map(key, back.frames)) == sorted(map(key, tl.frames))
-    assert sorted((g.start_us, g.end_us, g.universe, g.reason) for g in back.gaps) == \
-        sorted((g.start_us, g.end_us, g.universe, g.reason) for g in tl.gaps)
+    # a gap of every universe (None) beside one of universe 1 at the same times: None sorts first
+    gap = lambda g: (g.start_us, g.end_us, g.universe is not None, g.universe or 0, g.reason)  # noqa: E731
+    assert sorted(map(gap, back.gaps)) == sorted(map(gap, tl.gaps))
     assert fast == ordered_summary(path)
 
 
