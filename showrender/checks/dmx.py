@@ -36,7 +36,8 @@ from showrender.checks.states import ShowStates
 from showrender.dmx.channels import channels_in_mode
 from showrender.dmx.model import FixtureModel
 from showrender.model.patch import PatchedFixture
-from showrender.model.timeline import MAX_SLOTS, Frame, Gap, live_sources, source_label, top_priority
+from showrender.model.timeline import (MAX_SLOTS, Frame, Gap, highest_takes_precedence, live_sources, source_label,
+                                       top_priority)
 
 
 def _merge(intervals: list[tuple[float, float, object]]) -> list[tuple[float, float, list]]:
@@ -281,16 +282,12 @@ class DmxScan:
 
 def _merged(latest, t_us: int) -> bytes:
     """One universe's output from its sources' latest frames, as ``merge_state`` merges them
-    (the same sources: live, highest priority; equal ones highest-takes-precedence per slot),
-    the per-slot maximum in numpy (merge_state's map over 512 slots cost 70 us a frame)."""
+    (the same sources: live, highest priority; equal ones highest-takes-precedence per slot)."""
     best = live_sources(latest, t_us)
     if not best:
         return b""
     best = top_priority(best)
-    if len(best) == 1:
-        return best[0].slots
-    n = max(len(f.slots) for f in best)
-    return np.maximum.reduce([np.frombuffer(f.slots.ljust(n, b"\0"), dtype=np.uint8) for f in best]).tobytes()
+    return best[0].slots if len(best) == 1 else highest_takes_precedence(best)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -19,6 +19,8 @@ from bisect import bisect_right
 from dataclasses import dataclass, field
 from typing import Iterable
 
+import numpy as np
+
 MAX_SLOTS = 512
 LEVEL_START_CODE = 0x00
 # E1.31 6.7.1: a source not heard from for 2.5 s has gone (network data loss).
@@ -140,7 +142,7 @@ def merge_state(frames: Iterable[Frame], t_us: int) -> DmxState:
             latest[(f.universe, f.source)] = f
     by_universe: dict[int, list[Frame]] = {}
     for f in latest.values():
-        if f.priority is None or t_us - f.t_us <= SACN_SOURCE_TIMEOUT_US:
+        if _live(f, t_us):
             fs = by_universe.get(f.universe)
             if fs is None:
                 by_universe[f.universe] = [f]
@@ -156,8 +158,7 @@ def merge_state(frames: Iterable[Frame], t_us: int) -> DmxState:
         if len(best) == 1:
             levels[u], winner[u] = best[0].slots, best[0].source
             continue
-        n = max(len(f.slots) for f in best)
-        levels[u] = bytes(map(max, *(f.slots.ljust(n, b"\0") for f in best)))  # HTP per slot
+        levels[u] = highest_takes_precedence(best)
         winner[u] = "+".join(sorted(f.source for f in best))
     return DmxState(t_us, levels, winner)
 
@@ -169,10 +170,21 @@ def top_priority(frames: list[Frame]) -> list[Frame]:
     return [f for f in frames if (100 if f.priority is None else f.priority) == top]
 
 
+def highest_takes_precedence(frames: list[Frame]) -> bytes:
+    """The per-slot maximum of sources of equal priority (a shorter frame's missing slots are 0)."""
+    n = max(len(f.slots) for f in frames)
+    return np.maximum.reduce([np.frombuffer(f.slots.ljust(n, b"\0"), dtype=np.uint8) for f in frames]).tobytes()
+
+
+def _live(f: Frame, t_us: int) -> bool:
+    """Whether a source's latest level frame ``f`` is still heard at ``t_us`` (an sACN source
+    silent for more than 2.5 s has dropped out; others never do)."""
+    return f.priority is None or t_us - f.t_us <= SACN_SOURCE_TIMEOUT_US
+
+
 def live_sources(frames: Iterable[Frame], t_us: int) -> list[Frame]:
-    """Of one universe's sources (their latest level frames), those still heard at ``t_us``
-    (an sACN source silent for more than 2.5 s has dropped out; others never do)."""
-    return [f for f in frames if f.priority is None or t_us - f.t_us <= SACN_SOURCE_TIMEOUT_US]
+    """Of one universe's sources (their latest level frames), those still heard at ``t_us``."""
+    return [f for f in frames if _live(f, t_us)]
 
 
 def sorted_frames(frames: Iterable[Frame]) -> list[Frame]:
