@@ -138,15 +138,23 @@ def test_movie_from_memory_equals_the_movie_resumed_from_files(tmp_path, monkeyp
     assert len(decoded(clean.movie)) == 40
 
 
+# a 12 s pan in fog: long enough to stop a render part way through
+PAN = ("  - {cue: 1, fade: 0, hold: 0.5, levels: {spot1: {intensity: 1, pan_deg: -40}, dim1: {intensity: 1}}}\n"
+       "  - {cue: 2, fade: 12, hold: 0.5, levels: {spot1: {pan_deg: 40}, spot2: {intensity: 1, tilt_deg: 30}}}\n")
+
+
+def cli_render(show: Path, out: Path) -> tuple[list[str], dict]:
+    """The command line of a render in a process of its own (to be stopped), and its environment."""
+    cmd = [sys.executable, "-c", "from showrender.cli.main import cli; cli()", "render", str(show), "--out", str(out),
+           "--no-video", "--no-progress"]
+    return cmd, dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+
+
 def test_resume_after_a_kill_is_byte_identical(tmp_path):
-    cues = ("  - {cue: 1, fade: 0, hold: 0.5, levels: {spot1: {intensity: 1, pan_deg: -40}, dim1: {intensity: 1}}}\n"
-            "  - {cue: 2, fade: 12, hold: 0.5, levels: {spot1: {pan_deg: 40}, spot2: {intensity: 1, tilt_deg: 30}}}\n")
-    show = make_project(tmp_path / "p", cues, fog=FOG, width=96, height=64)
+    show = make_project(tmp_path / "p", PAN, fog=FOG, width=96, height=64)
     clean = render(show, tmp_path / "clean", video=False)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-c", "from showrender.cli.main import cli; cli()", "render", str(show), "--out", str(out), "--no-video",
-           "--no-progress"]
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    cmd, env = cli_render(show, out)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(list(out.glob("frames/*.exr"))) < 10:
@@ -169,13 +177,9 @@ def test_sigterm_or_sighup_stops_a_render_as_ctrl_c_does(tmp_path, sig):
     left the render's lock and its half-written temps behind. Now the clean-up written for Ctrl-C
     runs: one line, exit 128 + the signal, the lock gone, no temp, and --resume finishes the
     render with the same bytes."""
-    cues = ("  - {cue: 1, fade: 0, hold: 0.5, levels: {spot1: {intensity: 1, pan_deg: -40}, dim1: {intensity: 1}}}\n"
-            "  - {cue: 2, fade: 12, hold: 0.5, levels: {spot1: {pan_deg: 40}, spot2: {intensity: 1, tilt_deg: 30}}}\n")
-    show = make_project(tmp_path / "p", cues, fog=FOG, width=96, height=64)
+    show = make_project(tmp_path / "p", PAN, fog=FOG, width=96, height=64)
     out = tmp_path / "stopped"
-    cmd = [sys.executable, "-c", "from showrender.cli.main import cli; cli()", "render", str(show), "--out", str(out),
-           "--no-video", "--no-progress"]
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    cmd, env = cli_render(show, out)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
                             preexec_fn=lambda: signal.signal(sig, signal.SIG_DFL))  # as a shell would start it
     deadline = time.monotonic() + 60
@@ -197,9 +201,7 @@ def test_a_render_under_nohup_keeps_its_sighup_ignored(tmp_path):
     """`nohup showrender render ...`: SIGHUP ignored before the command starts stays ignored."""
     show = make_project(tmp_path / "p", "  - {cue: 1, fade: 2, hold: 0, levels: {dim1: {intensity: 1}}}\n", fog=FOG)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-c", "from showrender.cli.main import cli; cli()", "render", str(show), "--out", str(out),
-           "--no-video", "--no-progress"]
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    cmd, env = cli_render(show, out)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
                             preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
     deadline = time.monotonic() + 60
